@@ -1,0 +1,43 @@
+"""Names and schema of the raw trial folder. Documented in schemas/raw_trial.md."""
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from importlib import resources
+
+import jsonschema
+
+RAW_SCHEMA_VERSION = 1
+TRIAL_FILE = "trial.json"  # written last: its presence (in a non-hidden folder) marks the trial complete
+CALIBRATION_FILE = "calibration.json"
+FRAMES_FILE = "frames.jsonl"
+STEPS_FILE = "steps.jsonl"
+GROUND_TRUTH_FILE = "ground_truth.jsonl"  # simulator only, for checking; never used as labels
+FRAME_DIR = "frames"
+MANIFEST_FILE = "manifest.json"
+INCOMPLETE_DIR = ".incomplete"
+
+
+class RawFormatError(ValueError):
+    """A raw trial breaks the format. The message names the trial folder and the file or field."""
+
+
+@lru_cache(maxsize=None)
+def _schemas() -> dict:
+    text = resources.files("diffusivegrain").joinpath("schemas/raw_trial.schema.json").read_text()
+    return json.loads(text)
+
+
+def validate_record(kind: str, record: dict, where: str) -> None:
+    """Validate a ``trial``, ``calibration``, ``frame`` or ``step`` record against the JSON schema."""
+    schema = dict(_schemas())
+    sub = {"$ref": f"#/$defs/{kind}", "$defs": schema["$defs"]}
+    try:
+        jsonschema.validate(record, sub)
+    except jsonschema.ValidationError as e:
+        path = "/".join(str(p) for p in e.absolute_path) or "<root>"
+        raise RawFormatError(f"{where}: field '{path}': {e.message}") from None
+
+
+def frame_name(index: int) -> str:
+    return f"{FRAME_DIR}/{index:06d}.png"
