@@ -1,0 +1,193 @@
+"""Checkpoints: weights, config, normaliser and dataset hash in one atomic ``torch.save`` file.
+
+Layout of a checkpoint dict (``FORMAT_VERSION`` 1)::
+
+    kind            "env" | "robot"
+    config          predictor config (nested dict, see EnvPredictorConfig / RobotPredictorConfig)
+    normalizer      Normalizer.to_dict()
+    dataset_hash    hash of the training HDF5 file
+    epoch           completed epochs
+    model           state_dict
+    optimizer, scaler, train_config, history   (training state, optional)
+
+Files in a run folder: ``epoch_0007.pt`` (periodic, for resume) and ``model.pt`` (final).
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from ..utils.atomic import atomic_path
+from .base import Predictor
+from .env_predictor import EnvPredictor, EnvPredictorConfig
+from .normalizer import Normalizer
+from .robot_predictor import RobotPredictor, RobotPredictorConfig
+
+FORMAT_VERSION = 1
+REQUIRED = ("format_version", "kind", "config", "normalizer", "dataset_hash", "epoch", "model")
+# Settings that only affect sampling; a checkpoint may be used with other values.
+INFERENCE_FIELDS = frozenset({"diffusion.sampler", "diffusion.num_inference_steps", "diffusion.ddim_eta"})
+_EPOCH_RE = re.compile(r"^epoch_(\d+)\.pt$")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file is unreadable or malformed; names the file and field."""
+
+    def __init__(self, path: str | os.PathLike, field: str, msg: str):
+        self.path, self.field = str(path), field
+        super().__init__(f"{path}: field {field!r}: {msg}")
+
+
+class CheckpointConfigError(CheckpointError):
+    """The checkpoint does not match the config it is loaded against."""
+
+    def __init__(self, path, field: str, found: Any, expected: Any):
+        self.found, self.expected = found, expected
+        super().__init__(path, field, f"checkpoint has {found!r}, config expects {expected!r}")
+
+
+def flatten(d: dict, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = list(v) if isinstance(v, tuple) else v
+    return out
+
+
+def file_hash(path: str | os.PathLike, algo: str = "md5", chunk: int = 1 << 22) -> str:
+    """Hash of a file's bytes (md5, as DVC uses), e.g. of the training HDF5."""
+    h = hashlib.new(algo)
+    with open(path, "rb") as f:
+        while b := f.read(chunk):
+            h.update(b)
+    return f"{algo}:{h.hexdigest()}"
+
+
+def check_config(ckpt: dict, expected: dict, path: str | os.PathLike = "<checkpoint>",
+                 ignore: frozenset[str] = INFERENCE_FIELDS) -> None:
+    """Raise CheckpointConfigError on the first field where ``ckpt['config']`` differs from ``expected``."""
+    found, want = flatten(ckpt["config"]), flatten(expected)
+    for key in sorted(set(found) | set(want)):
+        if key in ignore:
+            continue
+        if found.get(key, "<missing>") != want.get(key, "<missing>"):
+            raise CheckpointConfigError(path, f"config.{key}", found.get(key, "<missing>"), want.get(key, "<missing>"))
+
+
+def save_checkpoint(path: str | os.PathLike, predictor: Predictor, dataset_hash: str, epoch: int,
+                    **training_state: Any) -> Path:
+    """Write atomically (temp file, fsync, os.replace). ``training_state``: optimizer, scaler, ..."""
+    model = predictor.module if hasattr(predictor, "module") else predictor  # unwrap DDP
+    ckpt = {
+        "format_version": FORMAT_VERSION,
+        "kind": model.kind,
+        "config": model.config_dict(),
+        "normalizer": model.normalizer.to_dict(),
+        "dataset_hash": dataset_hash,
+        "epoch": int(epoch),
+        "model": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+        **training_state,
+    }
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        torch.save(ckpt, tmp)
+    return path
+
+
+def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(path, "<file>", "not found")
+    try:
+        ckpt = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as e:  # truncated / not a torch file
+        raise CheckpointError(path, "<file>", f"unreadable ({type(e).__name__}: {e})") from e
+    if not isinstance(ckpt, dict):
+        raise CheckpointError(path, "<root>", f"expected a dict, got {type(ckpt).__name__}")
+    for k in REQUIRED:
+        if k not in ckpt:
+            raise CheckpointError(path, k, "missing")
+    if ckpt["format_version"] != FORMAT_VERSION:
+        raise CheckpointError(path, "format_version", f"{ckpt['format_version']} != {FORMAT_VERSION}")
+    if ckpt["kind"] not in ("env", "robot"):
+        raise CheckpointError(path, "kind", f"unknown kind {ckpt['kind']!r}")
+    return ckpt
+
+
+def build_predictor(config: dict, kind: str, normalizer: Normalizer) -> Predictor:
+    if kind == "env":
+        return EnvPredictor(EnvPredictorConfig(**config), normalizer)
+    if kind == "robot":
+        return RobotPredictor(RobotPredictorConfig(**config), normalizer)
+    raise ValueError(f"unknown predictor kind {kind!r}")
+
+
+def load_state_into(model: Predictor, state: dict, path: str | os.PathLike) -> None:
+    """load_state_dict, with shape / key mismatches reported as CheckpointConfigError."""
+    own = model.state_dict()
+    for k in sorted(set(own) | set(state)):
+        if k not in state or k not in own:
+            raise CheckpointConfigError(path, f"model.{k}", "present" if k in state else "<missing>",
+                                        "present" if k in own else "<missing>")
+        if tuple(state[k].shape) != tuple(own[k].shape):
+            raise CheckpointConfigError(path, f"model.{k}.shape", tuple(state[k].shape), tuple(own[k].shape))
+    model.load_state_dict(state)
+
+
+def load_predictor(path: str | os.PathLike, expected_config: dict | None = None, expected_kind: str | None = None,
+                   map_location: str | torch.device | None = None, inference: dict | None = None) -> Predictor:
+    """A ready predictor in eval mode with ``predict(state_mm, action)``.
+
+    ``expected_config``: raise CheckpointConfigError if the checkpoint disagrees with it.
+    ``inference``: override sampling settings, e.g. ``{"sampler": "ddim", "num_inference_steps": 10}``.
+    ``map_location`` defaults to the detected device.
+    """
+    if map_location is None:
+        from .training import detect_device
+        map_location = detect_device()
+    ckpt = load_checkpoint(path, "cpu")
+    if expected_kind is not None and ckpt["kind"] != expected_kind:
+        raise CheckpointConfigError(path, "kind", ckpt["kind"], expected_kind)
+    if expected_config is not None:
+        check_config(ckpt, expected_config, path)
+    config = ckpt["config"]
+    if inference:
+        if ckpt["kind"] != "env":
+            raise ValueError(f"{path}: inference overrides only apply to the env predictor")
+        config = {**config, "diffusion": {**config["diffusion"], **inference}}
+    try:
+        normalizer = Normalizer.from_dict(ckpt["normalizer"])
+        model = build_predictor(config, ckpt["kind"], normalizer)
+    except (TypeError, ValueError) as e:
+        raise CheckpointError(path, "config", str(e)) from e
+    load_state_into(model, ckpt["model"], path)
+    return model.to(map_location).eval()
+
+
+def epoch_path(run_dir: str | os.PathLike, epoch: int) -> Path:
+    return Path(run_dir) / f"epoch_{epoch:04d}.pt"
+
+
+def list_checkpoints(run_dir: str | os.PathLike) -> list[tuple[int, Path]]:
+    d = Path(run_dir)
+    if not d.is_dir():
+        return []
+    found = [(int(m.group(1)), p) for p in d.iterdir() if (m := _EPOCH_RE.match(p.name))]
+    return sorted(found)
+
+
+def latest_checkpoint(run_dir: str | os.PathLike) -> Path | None:
+    cks = list_checkpoints(run_dir)
+    return cks[-1][1] if cks else None
+
+
+def prune_checkpoints(run_dir: str | os.PathLike, keep_last: int) -> None:
+    for _, p in list_checkpoints(run_dir)[:-keep_last] if keep_last > 0 else []:
+        p.unlink(missing_ok=True)

@@ -1,0 +1,173 @@
+"""Validation metrics in cm / degrees, read from images by a pluggable vision callable.
+
+``poses_fn(height_mm: np.ndarray (H, W), mm_per_px: float) -> {"obstacles": [(x, y), ...],
+"robot": (x, y, phi) | None}`` with x, y in mm (tank frame) and phi in radians; the vision module
+in ``diffusivegrain.vision`` provides it, tests use a blob detector.
+
+Label image = I_t + (I_{t+1} - I_t) from the dataset's state and target; prediction = the
+predictor's next state. Both go through the same ``poses_fn``.
+"""
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from typing import Any, Callable, Iterable
+
+import numpy as np
+import torch
+from scipy.optimize import linear_sum_assignment
+from torch.utils.data import Dataset
+
+from .base import Predictor
+from .normalizer import Normalizer
+
+PosesFn = Callable[[np.ndarray, float], dict[str, Any]]
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def match_obstacles(pred: list, label: list) -> tuple[list[float], int]:
+    """Hungarian matching on Euclidean distance -> (matched distances, |#pred - #label|)."""
+    if not pred or not label:
+        return [], abs(len(pred) - len(label))
+    p, q = np.asarray(pred, float).reshape(-1, 2), np.asarray(label, float).reshape(-1, 2)
+    cost = np.linalg.norm(p[:, None] - q[None], axis=-1)
+    r, c = linear_sum_assignment(cost)
+    return cost[r, c].tolist(), abs(len(p) - len(q))
+
+
+def _items(ds: Dataset, n: int | None) -> list[dict]:
+    k = len(ds) if n is None else min(n, len(ds))
+    return [ds[i] for i in range(k)]
+
+
+def _stack(items: list[dict], key: str) -> torch.Tensor:
+    return torch.stack([torch.as_tensor(it[key]) for it in items])
+
+
+def _label_mm(norm: Normalizer, state_n: torch.Tensor, target_n: torch.Tensor) -> torch.Tensor:
+    return norm.state_from_norm(state_n) + norm.delta_from_norm(target_n)
+
+
+def _predict_mm(predictor: Predictor, state_n, action_n, batch_size: int, predict_kw: dict) -> torch.Tensor:
+    outs = []
+    for i in range(0, state_n.shape[0], batch_size):
+        kw = dict(predict_kw)
+        if "seed" in kw and isinstance(kw["seed"], int):
+            kw["seed"] = kw["seed"] + i
+        nxt = predictor.predict_normalized(state_n[i:i + batch_size].to(predictor.device),
+                                           action_n[i:i + batch_size].to(predictor.device), **kw)
+        outs.append(predictor.normalizer.state_from_norm(nxt).cpu())
+    return torch.cat(outs)
+
+
+def obstacle_errors(images_pred: Iterable[np.ndarray], images_label: Iterable[np.ndarray], poses_fn: PosesFn,
+                    mm_per_px: float) -> dict[str, float]:
+    d, miss, n = [], 0, 0
+    for a, b in zip(images_pred, images_label):
+        m, k = match_obstacles(poses_fn(a, mm_per_px)["obstacles"], poses_fn(b, mm_per_px)["obstacles"])
+        d += m
+        miss += k
+        n += 1
+    return {"obstacle_err_cm": float(np.mean(d)) / 10.0 if d else float("nan"),
+            "obstacle_count_mismatch": miss / max(n, 1)}
+
+
+@torch.no_grad()
+def env_metrics(predictor: Predictor, val_ds: Dataset, poses_fn: PosesFn, mm_per_px: float,
+                n_samples: int | None = 64, batch_size: int = 16, predict_kw: dict | None = None) -> dict[str, float]:
+    """f_e obstacle-centre error (cm) on the first n val items, and the no-change baseline."""
+    items = _items(val_ds, n_samples)
+    s, a, t = _stack(items, "state"), _stack(items, "action"), _stack(items, "target")
+    norm = predictor.normalizer
+    label = _label_mm(norm, s, t)[:, 0].numpy()
+    pred = _predict_mm(predictor, s, a, batch_size, predict_kw or {"seed": 0})[:, 0].numpy()
+    same = norm.state_from_norm(s)[:, 0].numpy()
+    out = {f"val_{k}": v for k, v in obstacle_errors(pred, label, poses_fn, mm_per_px).items()}
+    out.update({f"val_{k}_nochange": v for k, v in obstacle_errors(same, label, poses_fn, mm_per_px).items()})
+    return out
+
+
+def _robot_pose(poses_fn: PosesFn, img: np.ndarray, mm_per_px: float):
+    r = poses_fn(img, mm_per_px).get("robot")
+    return None if r is None else np.asarray(r, float)
+
+
+def _body_delta(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+    """Pose change in the robot's frame at p0: (forward-ish dx, dy, dphi)."""
+    c, s = math.cos(p0[2]), math.sin(p0[2])
+    dx, dy = p1[0] - p0[0], p1[1] - p0[1]
+    return np.array([c * dx + s * dy, -s * dx + c * dy, float(wrap_angle(p1[2] - p0[2]))])
+
+
+def _apply_body_delta(p0: np.ndarray, d: np.ndarray) -> np.ndarray:
+    c, s = math.cos(p0[2]), math.sin(p0[2])
+    return np.array([p0[0] + c * d[0] - s * d[1], p0[1] + s * d[0] + c * d[1], float(wrap_angle(p0[2] + d[2]))])
+
+
+def mean_displacement_per_action(train_ds: Dataset, poses_fn: PosesFn, mm_per_px: float,
+                                 normalizer: Normalizer, n_samples: int | None = 512) -> dict[int, np.ndarray]:
+    """Baseline fit: per action_id, the mean robot-frame pose change (mm, mm, rad) over train items."""
+    acc: dict[int, list[np.ndarray]] = defaultdict(list)
+    for it in _items(train_ds, n_samples):
+        s = torch.as_tensor(it["state"])
+        p0 = _robot_pose(poses_fn, normalizer.state_from_norm(s)[0].numpy(), mm_per_px)
+        p1 = _robot_pose(poses_fn, _label_mm(normalizer, s, torch.as_tensor(it["target"]))[0].numpy(), mm_per_px)
+        if p0 is not None and p1 is not None:
+            acc[int(it["action_id"])].append(_body_delta(p0, p1))
+    out = {}
+    for k, v in acc.items():
+        v = np.stack(v)
+        out[k] = np.array([v[:, 0].mean(), v[:, 1].mean(), math.atan2(np.sin(v[:, 2]).mean(), np.cos(v[:, 2]).mean())])
+    return out
+
+
+def _pose_err(p: np.ndarray | None, q: np.ndarray) -> tuple[float, float] | None:
+    if p is None:
+        return None
+    return float(np.hypot(*(p[:2] - q[:2]))) / 10.0, float(abs(np.degrees(wrap_angle(p[2] - q[2]))))
+
+
+@torch.no_grad()
+def robot_metrics(predictor: Predictor, val_ds: Dataset, poses_fn: PosesFn, mm_per_px: float,
+                  action_means: dict[int, np.ndarray] | None = None, n_samples: int | None = 64,
+                  batch_size: int = 16) -> dict[str, float]:
+    """f_r robot position (cm) and heading (deg) errors, with no-change and mean-displacement baselines.
+
+    Items whose label image has no detectable robot are skipped; a prediction with no robot
+    counts in ``val_robot_missed``.
+    """
+    items = _items(val_ds, n_samples)
+    s, a, t = _stack(items, "state"), _stack(items, "action"), _stack(items, "target")
+    norm = predictor.normalizer
+    label = _label_mm(norm, s, t)[:, 0].numpy()
+    pred = _predict_mm(predictor, s, a, batch_size, {})[:, 0].numpy()
+    same = norm.state_from_norm(s)[:, 0].numpy()
+    errs: dict[str, list[tuple[float, float]]] = {"": [], "_nochange": [], "_meandisp": []}
+    missed, n = 0, 0
+    for i, it in enumerate(items):
+        q = _robot_pose(poses_fn, label[i], mm_per_px)
+        if q is None:
+            continue
+        n += 1
+        p0 = _robot_pose(poses_fn, same[i], mm_per_px)
+        e = _pose_err(_robot_pose(poses_fn, pred[i], mm_per_px), q)
+        if e is None:
+            missed += 1
+        else:
+            errs[""].append(e)
+        if p0 is not None:
+            errs["_nochange"].append(_pose_err(p0, q))
+            if action_means is not None:
+                d = action_means.get(int(it["action_id"]), np.zeros(3))
+                errs["_meandisp"].append(_pose_err(_apply_body_delta(p0, d), q))
+    out: dict[str, float] = {"val_robot_missed": missed / max(n, 1)}
+    for suf, v in errs.items():
+        if suf == "_meandisp" and action_means is None:
+            continue
+        arr = np.asarray(v, float).reshape(-1, 2)
+        out[f"val_robot_pos_err_cm{suf}"] = float(arr[:, 0].mean()) if len(arr) else float("nan")
+        out[f"val_robot_heading_err_deg{suf}"] = float(arr[:, 1].mean()) if len(arr) else float("nan")
+    return out

@@ -1,0 +1,146 @@
+"""Stage logic behind pipeline/train_env.py and pipeline/train_robot.py.
+
+A params section (``train_env`` / ``train_robot``) looks like::
+
+    data: processed/manip.h5        # HDF5 from issue 4
+    out_dir: models/env             # checkpoints, model.pt, metrics.json
+    unet: {base_channels, channel_mults, num_res_blocks, dropout, time_emb_dim, activation}
+    diffusion: {...}                # train_env only, DiffusionConfig fields
+    loss: mse                       # train_robot only
+    train: {...}                    # TrainConfig fields
+    eval: {n_samples, batch_size, n_figures, every, mm_per_px, sampler, num_inference_steps}
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from ..utils.atomic import write_json_atomic
+from .base import Predictor
+from .checkpoint import build_predictor
+from .diffusion import make_scheduler
+from .figures import ENV_COLUMNS, ROBOT_COLUMNS, sample_figure
+from .metrics import PosesFn, env_metrics, mean_displacement_per_action, robot_metrics
+from .normalizer import Normalizer
+from .training import TrainConfig, fit, setup_distributed
+
+STAGES = {"env": "train_env", "robot": "train_robot"}
+
+
+def predictor_config(kind: str, section: dict) -> dict:
+    if kind == "env":
+        return {"unet": dict(section["unet"]), "diffusion": dict(section.get("diffusion", {}))}
+    return {"unet": dict(section["unet"]), "loss": section.get("loss", "mse")}
+
+
+def _eval_predict_kw(kind: str, ev: dict) -> dict:
+    if kind != "env":
+        return {}
+    kw: dict[str, Any] = {"seed": int(ev.get("seed", 0))}
+    if ev.get("sampler"):
+        kw["sampler"] = ev["sampler"]
+    if ev.get("num_inference_steps"):
+        kw["num_inference_steps"] = int(ev["num_inference_steps"])
+    return kw
+
+
+@torch.no_grad()
+def figure_rows(predictor: Predictor, ds: Dataset, n: int, predict_kw: dict) -> list[dict[str, np.ndarray]]:
+    """Rows for Fig. 13 (env: with noise and an intermediate step near t = 2T/3) or Fig. 14 (robot)."""
+    items = [ds[i] for i in range(min(n, len(ds)))]
+    if not items:
+        return []
+    s = torch.stack([torch.as_tensor(it["state"]) for it in items]).to(predictor.device)
+    a = torch.stack([torch.as_tensor(it["action"]) for it in items]).to(predictor.device)
+    rows = [{"action": it["action"].numpy(), "input": predictor.normalizer.state_from_norm(it["state"][0]).numpy(),
+             "label": it["target"][0].numpy()} for it in items]
+    if predictor.kind == "env":
+        dcfg = predictor.cfg.diffusion
+        sampler = predict_kw.get("sampler", dcfg.sampler)
+        steps = predict_kw.get("num_inference_steps", dcfg.num_inference_steps if sampler == dcfg.sampler else dcfg.num_train_timesteps)
+        sched = make_scheduler(dcfg, sampler)
+        sched.set_timesteps(steps)
+        ts = [int(t) for t in sched.timesteps]
+        t_mid = min(ts, key=lambda t: abs(t - round(dcfg.num_train_timesteps * 2 / 3)))
+        delta, ex = predictor.sample_delta(s, a, sampler, steps, predict_kw.get("seed", 0), [t_mid])
+        for i, r in enumerate(rows):
+            r.update(noise=ex["noise"][i, 0].cpu().numpy(), intermediate=ex[f"t{t_mid}"][i, 0].cpu().numpy(),
+                     output=delta[i, 0].cpu().numpy())
+    else:
+        delta = predictor.predict_delta_normalized(s, a)
+        for i, r in enumerate(rows):
+            r["output"] = delta[i, 0].cpu().numpy()
+    return rows
+
+
+def run_stage(kind: str, section: dict, size: str, train_ds: Dataset, val_ds: Dataset | None,
+              normalizer: Normalizer, dataset_hash: str, poses_fn: PosesFn | None = None,
+              mm_per_px: float | None = None, track: bool = True, params_to_log: dict | None = None,
+              stop_after_epochs: int | None = None) -> dict[str, Any]:
+    """Build, train (resuming), evaluate and log one predictor. Returns the final metrics."""
+    if kind not in STAGES:
+        raise ValueError(f"kind must be one of {sorted(STAGES)}, got {kind!r}")
+    stage = STAGES[kind]
+    out_dir = Path(section.get("out_dir", f"models/{kind}"))
+    tcfg = TrainConfig.from_dict(dict(section.get("train", {})))
+    ev = dict(section.get("eval", {}))
+    torch.manual_seed(tcfg.seed)
+    predictor = build_predictor(predictor_config(kind, section), kind, normalizer)
+    di = setup_distributed(tcfg.device)
+    pkw = _eval_predict_kw(kind, ev)
+    mpp = float(mm_per_px if mm_per_px is not None else ev.get("mm_per_px", 1.0))
+    every = int(ev.get("every", 1))
+    action_means = None
+    if kind == "robot" and poses_fn is not None and di.is_main:
+        action_means = mean_displacement_per_action(train_ds, poses_fn, mpp, normalizer, ev.get("n_baseline_samples", 512))
+
+    ctx = contextlib.nullcontext(None)
+    if track and di.is_main:
+        from ..tracking import stage_run
+        ctx = stage_run(stage, size, params=params_to_log or {stage: section},
+                        tags={"predictor": kind, "dataset_hash": dataset_hash, "device": str(di.device),
+                              "world_size": str(di.world_size)})
+    with ctx as mlf:
+        def hook(p: Predictor, epoch: int, is_last: bool) -> dict[str, float]:
+            out: dict[str, float] = {}
+            if val_ds is None or poses_fn is None or not (is_last or epoch % every == 0):
+                return out
+            t0 = time.perf_counter()
+            n, bs = ev.get("n_samples", 64), int(ev.get("batch_size", 16))
+            if kind == "env":
+                out = env_metrics(p, val_ds, poses_fn, mpp, n, bs, pkw)
+            else:
+                out = robot_metrics(p, val_ds, poses_fn, mpp, action_means, n, bs)
+            out["val_metrics_s"] = time.perf_counter() - t0
+            return {k: v for k, v in out.items() if not math.isnan(v)}
+
+        if mlf is not None:
+            mlf.log_dict(predictor.config_dict(), "model/config.json")
+            mlf.log_dict(normalizer.to_dict(), "model/normalizer.json")
+        history = fit(predictor, train_ds, val_ds, out_dir, dataset_hash, tcfg, logger=mlf, epoch_hook=hook,
+                      stop_after_epochs=stop_after_epochs, dist_info=di)
+        final = dict(history[-1]) if history else {}
+        if di.is_main and history and int(final.get("epoch", 0)) == tcfg.epochs:
+            n_fig = int(ev.get("n_figures", 4))
+            if n_fig and val_ds is not None and len(val_ds):
+                predictor.eval()
+                fig = sample_figure(figure_rows(predictor, val_ds, n_fig, pkw),
+                                    ENV_COLUMNS if kind == "env" else ROBOT_COLUMNS)
+                fig.savefig(out_dir / "samples.png", dpi=100)
+                if mlf is not None:
+                    mlf.log_figure(fig, f"figures/{stage}_samples.png")
+                import matplotlib.pyplot as plt
+                plt.close(fig)
+            write_json_atomic(out_dir / "metrics.json", final)
+            if mlf is not None:
+                mlf.log_artifact(str(out_dir / "model.pt"), "model")
+                mlf.log_artifact(str(out_dir / "metrics.json"))
+    return final

@@ -1,0 +1,111 @@
+import numpy as np
+import pytest
+import torch
+
+from diffusivegrain.predictors import (DiffusionConfig, Normalizer, NormalizerError, UNet, UNetConfig,
+                                       paper_env_unet, paper_robot_unet)
+from diffusivegrain.predictors.unet import count_parameters
+
+from .common import tiny_env, tiny_robot
+from .synthetic import NORM
+
+
+def test_normalizer_roundtrip_and_attrs():
+    n = Normalizer.from_dict(NORM)  # numpy arrays as in h5py File.attrs; extra keys ignored
+    x = torch.linspace(-10, 40, 11)
+    assert torch.allclose(n.state_to_norm(x)[[0, -1]], torch.tensor([-1.0, 1.0]))
+    assert torch.allclose(n.state_from_norm(n.state_to_norm(x)), x, atol=1e-5)
+    assert torch.allclose(n.delta_from_norm(n.delta_to_norm(x)), x, atol=1e-5)
+    assert Normalizer.from_dict(n.to_dict()) == n
+    s = n.state_to_norm(torch.tensor([0.0]))
+    assert torch.allclose(n.state_from_norm(n.next_state_norm(s, n.delta_to_norm(torch.tensor([5.0])))), torch.tensor([5.0]))
+    with pytest.raises(NormalizerError, match="delta_range_mm"):
+        Normalizer.from_dict({"state_range_mm": [0, 1]})
+    with pytest.raises(NormalizerError, match="state_range_mm"):
+        Normalizer.from_dict({"state_range_mm": [1, 0], "delta_range_mm": [-1, 1]})
+
+
+@pytest.mark.parametrize("hw", [(32, 32), (33, 30)])
+def test_unet_shapes(hw):
+    u = UNet(UNetConfig(5, 1, 8, [1, 2, 4], 2, 0.1, 16))
+    assert u(torch.randn(2, 5, *hw), torch.tensor([0, 7])).shape == (2, 1, *hw)
+    r = UNet(UNetConfig(4, 1, 8, [1, 2], 1, 0.1, None))
+    assert r(torch.randn(3, 4, *hw)).shape == (3, 1, *hw)
+    with pytest.raises(ValueError, match="time embedding"):
+        u(torch.randn(1, 5, *hw))
+    with pytest.raises(ValueError, match=r"\(B, 5, H, W\)"):
+        u(torch.randn(1, 4, *hw), torch.tensor([1]))
+
+
+def test_paper_configs_build():
+    fe, fr = paper_env_unet(), paper_robot_unet()
+    assert (fe.base_channels, fe.channel_mults, fe.num_res_blocks, fe.dropout, fe.time_emb_dim, fe.activation) == (
+        64, [1, 2, 4, 8, 16], 2, 0.1, 32, "relu")
+    assert (fr.base_channels, fr.channel_mults, fr.num_res_blocks, fr.time_emb_dim) == (64, [1, 2, 4, 8], 2, None)
+    d = DiffusionConfig()
+    assert (d.num_train_timesteps, d.beta_start, d.beta_end, d.sampler) == (150, 1e-4, 0.025, "ddpm")
+    assert 17e6 < count_parameters(UNet(fr)) < 18e6
+
+
+def test_predictor_shapes_and_mm_interface(env_ds):
+    b = {k: torch.stack([env_ds[i][k] for i in range(3)]) for k in ("state", "action", "target")}
+    for p in (tiny_env(), tiny_robot()):
+        loss = p.compute_loss(b)
+        assert loss.ndim == 0 and torch.isfinite(loss)
+        mm = p.normalizer.state_from_norm(b["state"])
+        nxt = p.predict(mm, b["action"], **({"seed": 0} if p.kind == "env" else {}))
+        assert nxt.shape == (3, 1, 32, 32) and nxt.dtype == torch.float32
+        assert float(nxt.min()) >= -10 - 1e-4 and float(nxt.max()) <= 40 + 1e-4
+        with pytest.raises(ValueError, match="action must be"):
+            p.predict(mm, b["action"][:, :1])
+
+
+@pytest.mark.parametrize("sampler,steps", [("ddpm", 20), ("ddpm", 5), ("ddim", 5), ("dpm", 4)])
+def test_sampler_determinism(env_ds, sampler, steps):
+    p = tiny_env().eval()
+    s = torch.stack([env_ds[i]["state"] for i in range(4)])
+    a = torch.stack([env_ds[i]["action"] for i in range(4)])
+    kw = dict(sampler=sampler, num_inference_steps=steps)
+    x1 = p.predict_delta_normalized(s, a, seed=123, **kw)
+    x2 = p.predict_delta_normalized(s, a, seed=123, **kw)
+    x3 = p.predict_delta_normalized(s, a, seed=124, **kw)
+    assert torch.equal(x1, x2) and not torch.allclose(x1, x3)
+    # per-sample seeds: sample i does not depend on the rest of the batch
+    full = p.predict_delta_normalized(s, a, seed=[10, 11, 12, 13], **kw)
+    part = p.predict_delta_normalized(s[2:3], a[2:3], seed=[12], **kw)
+    assert torch.allclose(full[2:3], part, atol=1e-5)
+    # chunked batched path gives the same result as one batch
+    ch = p.predict_normalized(s, a, batch_size=3, seed=[10, 11, 12, 13], **kw)
+    assert torch.allclose(ch, p.normalizer.next_state_norm(s, full), atol=1e-5)
+
+
+def test_sample_intermediates(env_ds):
+    p = tiny_env(steps=30).eval()
+    s, a = env_ds[0]["state"][None], env_ds[0]["action"][None]
+    x, ex = p.sample_delta(s, a, "ddpm", 30, seed=0, return_intermediates=[20])
+    assert set(ex) == {"noise", "t20"} and ex["noise"].shape == x.shape
+    assert float(x.abs().max()) <= 1.0
+
+
+def _fixed_eval_loss(p, batch) -> float:
+    with torch.random.fork_rng(), torch.no_grad():
+        torch.manual_seed(99)
+        p.eval()
+        tot = sum(float(p.compute_loss(batch)) for _ in range(4)) / 4
+        p.train()
+        return tot
+
+
+@pytest.mark.parametrize("kind", ["robot", "env"])
+def test_tiny_overfit(env_ds, robot_ds, kind):
+    ds = env_ds if kind == "env" else robot_ds
+    batch = {k: torch.stack([ds[i][k] for i in range(8)]) for k in ("state", "action", "target")}
+    p = tiny_env(base=16) if kind == "env" else tiny_robot(base=16)
+    opt = torch.optim.AdamW(p.parameters(), lr=3e-3, weight_decay=0.0)
+    before = _fixed_eval_loss(p, batch)
+    for _ in range(250 if kind == "env" else 150):
+        opt.zero_grad()
+        p.compute_loss(batch).backward()
+        opt.step()
+    after = _fixed_eval_loss(p, batch)
+    assert after < before / 10, (before, after)
