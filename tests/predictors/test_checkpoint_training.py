@@ -1,0 +1,113 @@
+import pytest
+import torch
+
+from diffusivegrain.predictors import (CheckpointConfigError, CheckpointError, latest_checkpoint, load_checkpoint,
+                                       load_predictor, save_checkpoint)
+from diffusivegrain.predictors.training import TrainConfig, detect_device, fit
+
+from .common import tiny_env, tiny_robot
+
+
+def _cfg(**kw) -> TrainConfig:
+    base = dict(epochs=3, batch_size=4, lr=1e-3, weight_decay=0.0, seed=3, keep_last=5)
+    return TrainConfig(**{**base, **kw})
+
+
+def test_detect_device_cpu():
+    assert detect_device().type in ("cpu", "cuda", "mps")
+    assert detect_device("cpu") == torch.device("cpu")
+
+
+@pytest.mark.parametrize("kind", ["env", "robot"])
+def test_checkpoint_round_trip(tmp_path, env_ds, kind):
+    p = tiny_env() if kind == "env" else tiny_robot()
+    path = save_checkpoint(tmp_path / "m.pt", p, "md5:abc", epoch=4)
+    assert not list(tmp_path.glob(".*tmp"))  # atomic: no temp file left
+    q = load_predictor(path, expected_config=p.config_dict(), expected_kind=kind, map_location="cpu")
+    ck = load_checkpoint(path)
+    assert ck["dataset_hash"] == "md5:abc" and ck["epoch"] == 4 and ck["normalizer"] == p.normalizer.to_dict()
+    assert q.normalizer == p.normalizer and not q.training
+    for k, v in p.state_dict().items():
+        assert torch.equal(v, q.state_dict()[k])
+    mm = p.normalizer.state_from_norm(torch.stack([env_ds[i]["state"] for i in range(2)]))
+    a = torch.stack([env_ds[i]["action"] for i in range(2)])
+    kw = {"seed": 5} if kind == "env" else {}
+    assert torch.allclose(p.predict(mm, a, **kw), q.predict(mm, a, **kw))
+    if kind == "env":  # sampler is an inference setting and may be overridden
+        f = load_predictor(path, map_location="cpu", inference={"sampler": "ddim", "num_inference_steps": 4})
+        assert f.cfg.diffusion.sampler == "ddim"
+
+
+def test_checkpoint_mismatch_errors(tmp_path):
+    p = tiny_robot(base=8)
+    path = save_checkpoint(tmp_path / "m.pt", p, "h", epoch=1)
+    other = tiny_robot(base=16).config_dict()
+    with pytest.raises(CheckpointConfigError, match=r"m\.pt: field 'config\.unet\.base_channels'") as e:
+        load_predictor(path, expected_config=other)
+    assert e.value.found == 8 and e.value.expected == 16
+    with pytest.raises(CheckpointConfigError, match="'kind'"):
+        load_predictor(path, expected_kind="env")
+    # weights that do not fit the stored config (e.g. a hand-edited config)
+    ck = load_checkpoint(path)
+    ck["config"]["unet"]["base_channels"] = 16
+    torch.save(ck, tmp_path / "bad.pt")
+    with pytest.raises(CheckpointConfigError, match=r"bad\.pt: field 'model\..*\.shape'"):
+        load_predictor(tmp_path / "bad.pt", map_location="cpu")
+    (tmp_path / "trunc.pt").write_bytes(path.read_bytes()[:100])
+    with pytest.raises(CheckpointError, match=r"trunc\.pt: field '<file>': unreadable"):
+        load_checkpoint(tmp_path / "trunc.pt")
+    del ck["normalizer"]
+    torch.save(ck, tmp_path / "nonorm.pt")
+    with pytest.raises(CheckpointError, match="'normalizer': missing"):
+        load_checkpoint(tmp_path / "nonorm.pt")
+
+
+class _Log:
+    def __init__(self):
+        self.metrics, self.tags = [], {}
+
+    def log_metrics(self, d, step):
+        self.metrics.append((step, d))
+
+    def set_tag(self, k, v):
+        self.tags[k] = v
+
+
+@pytest.mark.parametrize("kind", ["robot", "env"])
+def test_resume_after_interruption(tmp_path, robot_ds, env_ds, kind):
+    ds = robot_ds if kind == "robot" else env_ds
+    make = tiny_robot if kind == "robot" else tiny_env
+    torch.manual_seed(0)
+    ref = make()
+    h_ref = fit(ref, ds, ds, tmp_path / "ref", "h", _cfg())
+    torch.manual_seed(0)
+    a = make()
+    fit(a, ds, ds, tmp_path / "run", "h", _cfg(), stop_after_epochs=1)  # "interrupted" after epoch 1
+    assert latest_checkpoint(tmp_path / "run").name == "epoch_0001.pt"
+    assert not (tmp_path / "run" / "model.pt").exists()
+    torch.manual_seed(1)
+    b = make()  # fresh process: different init, must be overwritten by the checkpoint
+    log = _Log()
+    h = fit(b, ds, ds, tmp_path / "run", "h", _cfg(), logger=log)
+    assert [r["epoch"] for r in h] == [1, 2, 3] and "resumed_from" in log.tags
+    assert [s for s, _ in log.metrics] == [1, 2, 3]
+    for k, v in ref.state_dict().items():
+        assert torch.allclose(v, b.state_dict()[k], atol=1e-6), k
+    assert h[-1]["train_loss"] == pytest.approx(h_ref[-1]["train_loss"], rel=1e-5)
+    assert (tmp_path / "run" / "model.pt").exists()
+    final = load_predictor(tmp_path / "run" / "model.pt", map_location="cpu")
+    assert load_checkpoint(tmp_path / "run" / "model.pt")["epoch"] == 3 and final.kind == kind
+
+
+def test_resume_refuses_other_config_or_data(tmp_path, robot_ds):
+    fit(tiny_robot(), robot_ds, None, tmp_path, "h", _cfg(epochs=2), stop_after_epochs=1)
+    with pytest.raises(CheckpointConfigError, match="config.unet.base_channels"):
+        fit(tiny_robot(base=16), robot_ds, None, tmp_path, "h", _cfg(epochs=2))
+    with pytest.raises(CheckpointConfigError, match="dataset_hash"):
+        fit(tiny_robot(), robot_ds, None, tmp_path, "other", _cfg(epochs=2))
+
+
+def test_keep_last_and_loss_falls(tmp_path, robot_ds):
+    h = fit(tiny_robot(base=16), robot_ds, robot_ds, tmp_path, "h", _cfg(epochs=6, keep_last=2, lr=3e-3, batch_size=2))
+    assert [p.name for p in sorted(tmp_path.glob("epoch_*.pt"))] == ["epoch_0005.pt", "epoch_0006.pt"]
+    assert h[-1]["val_loss"] < h[0]["val_loss"] and "train_samples_per_s" in h[0]
