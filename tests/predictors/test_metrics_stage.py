@@ -1,0 +1,88 @@
+import numpy as np
+import pytest
+import torch
+
+from diffusivegrain.predictors.figures import ENV_COLUMNS, sample_figure
+from diffusivegrain.predictors.metrics import (env_metrics, match_obstacles, mean_displacement_per_action,
+                                               robot_metrics)
+from diffusivegrain.predictors.stages import figure_rows, run_stage
+
+from .common import tiny_env, tiny_robot
+from .synthetic import MM_PER_PX, NORM, SyntheticDataset, blob_poses
+
+
+class Oracle(torch.nn.Module):
+    """Returns each item's label change: 0 error by construction."""
+
+    kind = "robot"
+
+    def __init__(self, base, ds):
+        super().__init__()
+        self.base, self.lookup = base, {d["state"].numpy().tobytes() + d["action"].numpy().tobytes(): d["target"] for d in ds}
+
+    def __getattr__(self, k):
+        if k in ("base", "lookup", "_modules", "_parameters", "_buffers"):
+            return super().__getattr__(k)
+        return getattr(self.base, k)
+
+    def predict_normalized(self, s, a, **_):
+        t = torch.stack([self.lookup[si.numpy().tobytes() + ai.numpy().tobytes()] for si, ai in zip(s, a)])
+        return self.base.normalizer.next_state_norm(s, t)
+
+
+def test_match_obstacles():
+    d, miss = match_obstacles([(0, 0), (10, 0)], [(10, 1), (0, 2), (50, 50)])
+    assert sorted(d) == [1.0, 2.0] and miss == 1
+
+
+def test_env_metrics_oracle_and_nochange(env_ds):
+    m = env_metrics(Oracle(tiny_env(), env_ds), env_ds, blob_poses, MM_PER_PX, n_samples=8, batch_size=3)
+    assert m["val_obstacle_err_cm"] == pytest.approx(0.0, abs=1e-6)
+    # each sample moves one obstacle 3 px = 15 mm; no-change mean error is > 0
+    assert m["val_obstacle_err_cm_nochange"] > 0.2
+
+
+def test_robot_metrics_and_baselines(robot_ds):
+    base = tiny_robot()
+    means = mean_displacement_per_action(robot_ds, blob_poses, MM_PER_PX, base.normalizer)
+    assert set(means) <= set(range(6)) and all(v.shape == (3,) for v in means.values())
+    m = robot_metrics(Oracle(base, robot_ds), robot_ds, blob_poses, MM_PER_PX, means, n_samples=8)
+    assert m["val_robot_pos_err_cm"] == pytest.approx(0.0, abs=1e-6)
+    assert m["val_robot_pos_err_cm_nochange"] > 0.5
+    assert m["val_robot_pos_err_cm_meandisp"] < m["val_robot_pos_err_cm_nochange"]
+    assert "val_robot_heading_err_deg_meandisp" in m
+
+
+def test_figures(env_ds, tmp_path):
+    p = tiny_env().eval()
+    rows = figure_rows(p, env_ds, 2, {"seed": 0})
+    assert set(rows[0]) == set(ENV_COLUMNS) and rows[0]["noise"].shape == (32, 32)
+    fig = sample_figure(rows)
+    fig.savefig(tmp_path / "f.png")
+    assert (tmp_path / "f.png").stat().st_size > 1000
+
+
+def test_run_stage_with_mlflow(tmp_path, monkeypatch, robot_ds):
+    import diffusivegrain.tracking as tracking
+
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+    monkeypatch.setattr(tracking, "artifact_root", lambda: tmp_path / "artifacts")
+    section = {
+        "out_dir": str(tmp_path / "models" / "robot"),
+        "unet": {"base_channels": 8, "channel_mults": [1, 2], "num_res_blocks": 1, "dropout": 0.0},
+        "train": {"epochs": 2, "batch_size": 4, "lr": 1e-3, "weight_decay": 1e-4},
+        "eval": {"n_samples": 8, "n_figures": 2},
+    }
+    val = SyntheticDataset(6, 32, "robot", seed=9)
+    final = run_stage("robot", section, "smoke", robot_ds, val, robot_ds.norm, "md5:x", blob_poses, MM_PER_PX)
+    assert {"train_loss", "val_loss", "val_robot_pos_err_cm", "val_robot_pos_err_cm_meandisp"} <= set(final)
+    import mlflow
+
+    runs = mlflow.search_runs(experiment_names=["diffusivegrain"])
+    assert len(runs) == 1 and runs["tags.dvc.stage"][0] == "train_robot"
+    run_id = runs["run_id"][0]
+    hist = mlflow.tracking.MlflowClient().get_metric_history(run_id, "val_loss")
+    assert [m.step for m in hist] == [1, 2]
+    arts = {a.path for a in mlflow.tracking.MlflowClient().list_artifacts(run_id, "model")}
+    assert "model/model.pt" in arts and "model/config.json" in arts
+    assert (tmp_path / "models" / "robot" / "samples.png").exists()
