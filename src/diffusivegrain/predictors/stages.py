@@ -144,3 +144,42 @@ def run_stage(kind: str, section: dict, size: str, train_ds: Dataset, val_ds: Da
                 mlf.log_artifact(str(out_dir / "model.pt"), "model")
                 mlf.log_artifact(str(out_dir / "metrics.json"))
     return final
+
+
+def _vision_poses_fn() -> PosesFn | None:
+    """The shared vision module's pose reader, once it exists (``diffusivegrain.vision``)."""
+    try:
+        from ..vision import poses_from_height  # type: ignore[attr-defined]
+    except ImportError:
+        return None
+    return poses_from_height
+
+
+def stage_main(kind: str, params_path: str = "params.yaml") -> dict[str, Any]:
+    """Entry for pipeline/train_{env,robot}.py: params -> datasets -> run_stage.
+
+    Reads ``section['data']`` (HDF5 from issue 4) through ``DepthActionDataset(path, split)``; the
+    normaliser and ``mm_per_px`` come from the file's attributes.
+    """
+    import h5py
+
+    from ..config import load_params
+    from ..datasets import DepthActionDataset  # issue 4
+    from .checkpoint import file_hash
+
+    params = load_params(params_path)
+    stage = STAGES[kind]
+    section = params[stage]
+    path = Path(section["data"])
+    with h5py.File(path, "r") as f:
+        attrs = {k: f.attrs[k] for k in f.attrs}
+    normalizer = Normalizer.from_dict(attrs)
+    mm_per_px = float(attrs["mm_per_px"]) if "mm_per_px" in attrs else section.get("eval", {}).get("mm_per_px")
+    poses_fn = _vision_poses_fn()
+    if poses_fn is None:
+        print(f"{stage}: diffusivegrain.vision.poses_from_height not found; cm metrics skipped")
+    final = run_stage(kind, section, params["size"], DepthActionDataset(path, split="train"),
+                      DepthActionDataset(path, split="val"), normalizer, file_hash(path), poses_fn, mm_per_px,
+                      params_to_log={stage: section, "size": params["size"]})
+    print(json.dumps(final, indent=2, sort_keys=True))
+    return final

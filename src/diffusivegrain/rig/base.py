@@ -90,6 +90,11 @@ class Rig(abc.ABC):
     """A tank, a depth camera and an actuator (gantry manipulator or quadruped)."""
 
     name: str = "rig"
+    rig_type: str = "real"  # "sim" | "real", recorded in every trial
+
+    def signature(self) -> str:
+        """What, besides the protocol spec, determines a trial's content (part of its id)."""
+        return self.rig_type
 
     @property
     @abc.abstractmethod

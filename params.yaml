@@ -1,0 +1,87 @@
+# DiffusiveGRAIN pipeline parameters: one section per stage, plus per-size overrides.
+# size: paper (the paper's trial counts, 400x400, Tables 4/5; meant for a GPU)
+#       default (runs end to end on a 2-core, 24 GiB laptop CPU)
+#       smoke (CI, minutes)
+# Switch with:  dvc exp run -S size=paper     (or edit the line below and run dvc repro)
+size: default
+
+# Simulated rig physics (the same in every size). Units: mm, degrees.
+sim:
+  tank_mm: [600.0, 600.0]
+  frames_per_action: 1        # frames recorded during each action; the last is the settled state
+  sand:
+    grid_mm: 5.0
+    angle_of_repose_deg: 26.0       # glass beads: flowing sand stops below this
+    angle_max_stability_deg: 30.0   # static sand fails above this (Daerr & Douady 1999 hysteresis)
+    flow_depth_mm: 5.0
+    obstacle_friction_deg: 27.0
+    groom_amplitude_mm: 1.5
+    groom_wavelength_mm: 60.0
+  leg:
+    radius_mm: 30.0
+    width_mm: 15.0
+    hub_height_mm: 10.0
+    throw_distance_mm: 55.0
+    throw_spread_mm: 18.0
+  robot:
+    stride_mm: 14.0
+    passive_drag_ratio: 12.0
+    gravity_slip_mm: 2.0
+  camera:
+    width: 848
+    height: 480
+    height_above_sand_mm: 600.0
+
+# Which rig the capture stage drives: sim | real
+rig:
+  type: sim
+
+capture:
+  seed: 0
+  slope_deg: 20.0
+  raw_dir: raw
+  protocols:
+    pre_spacing:      # paper Sec. 3: gap 0-8 cm lateral and fore-aft, plus the lone reference
+      repeats: 5
+      lone_trials: 7
+      gaps_cm: [0, 2, 4, 6, 8]
+      radius_mm: 25.0
+      leg_offset_mm: 45.0
+    pre_robot:        # paper Sec. 3: 6 actions x 3 trials
+      trials_per_action: 3
+      steps: 3
+    manipulator:      # paper Sec. 5.1: 60 x 3 orientations both legs + 10 x 3 x {left, right}
+      both_legs_per_orientation: 60
+      single_leg_per_orientation: 10
+      steps: 10
+    robot:            # paper Sec. 5.1: 5 x 3 AF + 3 x 3 x 5 other actions
+      af_per_orientation: 5
+      other_per_orientation: 3
+      steps: 14
+    experiment:       # held-out robot trials with obstacles (dataset-evaluation table)
+      trials: 30
+      steps: 10
+
+preexperiments:
+  figure: reports/fig3_pre_experiments.png
+  metrics: reports/pre_experiments.json
+
+sizes:
+  paper:
+    sim:
+      frames_per_action: 10   # video-like sub-action frames: ~24k manipulator images (paper: 24,590)
+  default:
+    capture:
+      protocols:
+        pre_spacing: {repeats: 3, lone_trials: 5}
+        manipulator: {both_legs_per_orientation: 12, single_leg_per_orientation: 2, steps: 8}
+        robot: {af_per_orientation: 2, other_per_orientation: 1, steps: 8}
+        experiment: {trials: 12, steps: 8}
+  smoke:
+    capture:
+      protocols:
+        pre_spacing: {repeats: 1, lone_trials: 1, gaps_cm: [0, 8]}
+        pre_robot: {trials_per_action: 1, steps: 1}
+        manipulator: {both_legs_per_orientation: 1, single_leg_per_orientation: 0, steps: 3}
+        robot: {af_per_orientation: 1, other_per_orientation: 0, steps: 3}
+        experiment: {trials: 2, steps: 3}

@@ -1,0 +1,39 @@
+"""Stage capture: run the paper's protocols on the rig chosen in params (sim by default) -> raw/."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from diffusivegrain.capture import build_plan, run_capture
+from diffusivegrain.config import load_params
+from diffusivegrain.rig.factory import rig_from_params
+from diffusivegrain.tracking import stage_run
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--protocol", action="append", help="capture only these protocols (repeatable)")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    params = load_params(args.params)
+    plan = build_plan(params["capture"])
+    if args.protocol:
+        plan = {k: v for k, v in plan.items() if k in args.protocol}
+    rig = rig_from_params(params)
+    with stage_run("capture", params["size"], {"capture": params["capture"], "sim": params["sim"],
+                                               "rig": params["rig"]}) as mlf:
+        with rig:
+            summary = run_capture(rig, plan, params["capture"]["raw_dir"], params["size"],
+                                  progress=not args.no_progress)
+        mlf.log_metrics({"trials_captured": len(summary.captured), "trials_skipped": len(summary.skipped),
+                         "frames_captured": summary.frames, "seconds": summary.seconds})
+        for proto, specs in plan.items():
+            mlf.log_metric(f"trials.{proto}", len(specs))
+    print(f"capture: {len(summary.captured)} trials captured ({summary.frames} frames), "
+          f"{len(summary.skipped)} already complete, {summary.seconds:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

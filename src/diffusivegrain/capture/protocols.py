@@ -1,0 +1,237 @@
+"""Capture protocols of the paper (Sec. 3 and 5.1), scaled by the size's trial counts.
+
+Each protocol expands deterministically into :class:`TrialSpec` s from (protocol params, seed). The
+same specs drive the simulator and the physical rig (where they tell the operator what to set up).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..rig.actions import ROBOT_ACTIONS
+from ..rig.base import ActionCommand, ObstacleSpec, TrialSetup
+
+PROTOCOLS = ("pre_spacing", "pre_robot", "manipulator", "robot", "experiment")
+TANK = (600.0, 600.0)
+
+
+class ProtocolError(ValueError):
+    """Bad capture params; the message names the key."""
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    protocol: str
+    index: int
+    seed: int
+    setup: TrialSetup
+    actions: tuple[ActionCommand, ...]
+    labels: dict[str, Any] = field(default_factory=dict)  # protocol-specific, e.g. spacing_cm
+    stop_on: tuple[str, ...] = ("flip", "out_of_tank")
+
+    def to_dict(self) -> dict:
+        return {"protocol": self.protocol, "index": self.index, "seed": self.seed,
+                "setup": asdict(self.setup), "actions": [asdict(a) for a in self.actions],
+                "labels": self.labels}
+
+    def spec_hash(self, rig_signature: str = "") -> str:
+        blob = json.dumps({"spec": self.to_dict(), "rig": rig_signature}, sort_keys=True, default=list)
+        return hashlib.sha256(blob.encode()).hexdigest()
+
+    def trial_id(self, rig_signature: str = "") -> str:
+        return f"{self.protocol}-{self.index:04d}-{self.spec_hash(rig_signature)[:8]}"
+
+
+def _rng(seed: int, protocol: str, index: int) -> np.random.Generator:
+    return np.random.default_rng([seed, PROTOCOLS.index(protocol), index])
+
+
+def _terrain_seed(seed: int, protocol: str, index: int) -> int:
+    return int(_rng(seed, protocol, index).integers(0, 2**31 - 1))
+
+
+def _require(p: dict, key: str, where: str, kind=int, minimum: float | None = 0):
+    if key not in p:
+        raise ProtocolError(f"params: capture.protocols.{where}.{key} is missing")
+    v = p[key]
+    if kind is int and (not isinstance(v, int) or isinstance(v, bool)):
+        raise ProtocolError(f"params: capture.protocols.{where}.{key} must be an integer, got {v!r}")
+    if kind is float and not isinstance(v, (int, float)):
+        raise ProtocolError(f"params: capture.protocols.{where}.{key} must be a number, got {v!r}")
+    if minimum is not None and v < minimum:
+        raise ProtocolError(f"params: capture.protocols.{where}.{key} must be >= {minimum}, got {v!r}")
+    return v
+
+
+# --- pre-experiments (paper Sec. 3, Fig. 3) --------------------------------------------------
+def pre_spacing(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
+    """Two obstacles at a gap of 0-8 cm, lateral or fore-aft, plus the lone reference obstacle.
+
+    One gantry leg excavates down-slope of the reference obstacle; the analysis compares the
+    reference obstacle's displacement with and without its neighbour.
+    """
+    w = "pre_spacing"
+    repeats = _require(p, "repeats", w, minimum=1)
+    lone = _require(p, "lone_trials", w, minimum=1)
+    gaps = [float(g) for g in p.get("gaps_cm", [0, 2, 4, 6, 8])]
+    radius = float(_require(p, "radius_mm", w, float, 1))
+    lead = float(_require(p, "leg_offset_mm", w, float, 0))
+    ref = (300.0, 330.0)
+    hub = (ref[0], ref[1] - lead)
+    configs: list[tuple[str, float | None]] = [("lone", None)] * lone
+    for direction in ("fore_aft", "lateral"):
+        for g in gaps:
+            configs += [(direction, g)] * repeats
+    specs = []
+    for i, (direction, gap) in enumerate(configs):
+        obstacles = [ObstacleSpec(*ref, radius_mm=radius)]
+        if direction == "fore_aft":  # neighbour further up the slope
+            obstacles.append(ObstacleSpec(ref[0], ref[1] + 2 * radius + 10 * gap, radius_mm=radius))
+        elif direction == "lateral":
+            obstacles.append(ObstacleSpec(ref[0] - 2 * radius - 10 * gap, ref[1], radius_mm=radius))
+        setup = TrialSetup("manipulator", slope_deg, tuple(obstacles), 0.0, (hub[0] + 75.0, hub[1]),
+                           _terrain_seed(seed, w, i), notes=f"{direction} gap {gap} cm")
+        specs.append(TrialSpec(w, i, seed, setup, (ActionCommand("left", (hub[0] + 75.0, hub[1]), 0.0),),
+                               {"direction": direction, "gap_cm": gap}))
+    return specs
+
+
+def pre_robot(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
+    """Robot state change for each of the six actions, ``trials_per_action`` trials each."""
+    w = "pre_robot"
+    n = _require(p, "trials_per_action", w, minimum=1)
+    steps = _require(p, "steps", w, minimum=1)
+    specs = []
+    for a_i, action in enumerate(ROBOT_ACTIONS):
+        for r in range(n):
+            i = a_i * n + r
+            setup = TrialSetup("robot", slope_deg, (), 0.0, (300.0, 180.0), _terrain_seed(seed, w, i))
+            specs.append(TrialSpec(w, i, seed, setup, tuple(ActionCommand(action) for _ in range(steps)),
+                                   {"action": action}))
+    return specs
+
+
+# --- training data (paper Sec. 5.1) -----------------------------------------------------------
+def _random_obstacles(rng, n_min: int, n_max: int, kind: str, radius: tuple[float, float],
+                      region: tuple[float, float, float, float], keep_out: list[tuple[float, float, float]]):
+    """Non-overlapping obstacles in region (x0, x1, y0, y1), away from keep-out discs (x, y, r)."""
+    n = int(rng.integers(n_min, n_max + 1))
+    out: list[ObstacleSpec] = []
+    for _ in range(200 * n):
+        if len(out) == n:
+            break
+        r = float(rng.uniform(*radius))
+        x, y = float(rng.uniform(region[0] + r, region[1] - r)), float(rng.uniform(region[2] + r, region[3] - r))
+        if any(math.hypot(x - o.x_mm, y - o.y_mm) < r + o.radius_mm * 1.4 + 2 for o in out):
+            continue
+        if any(math.hypot(x - kx, y - ky) < r + kr for kx, ky, kr in keep_out):
+            continue
+        out.append(ObstacleSpec(x, y, kind, r, int(rng.integers(0, 2**31 - 1))))
+    return tuple(out)
+
+
+def manipulator(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
+    """Gantry trials: ``both_legs_per_orientation`` with both legs at 0/15/30 deg, plus
+    ``single_leg_per_orientation`` each with the left and the right leg alone."""
+    w = "manipulator"
+    both = _require(p, "both_legs_per_orientation", w)
+    single = _require(p, "single_leg_per_orientation", w)
+    steps = _require(p, "steps", w, minimum=1)
+    orientations = [float(o) for o in p.get("orientations_deg", [0, 15, 30])]
+    plan = [(o, "both") for o in orientations for _ in range(both)]
+    plan += [(o, leg) for o in orientations for leg in ("left", "right") for _ in range(single)]
+    specs = []
+    for i, (orient, group) in enumerate(plan):
+        rng = _rng(seed, w, i)
+        obstacles = _random_obstacles(rng, 1, 5, "hemisphere", (20.0, 27.0), (90, 510, 140, 520), [])
+        actions = []
+        for _ in range(steps):
+            # excavate just down-slope of a random obstacle, where the avalanche reaches it
+            target = obstacles[int(rng.integers(len(obstacles)))]
+            a = math.radians(orient)
+            leg_dx = {"both": float(rng.choice([-75.0, 75.0])), "left": -75.0, "right": 75.0}[group]
+            hub_x = target.x_mm + float(rng.normal(0, 12))
+            hub_y = target.y_mm - float(rng.uniform(40, 95))
+            cx = hub_x - leg_dx * math.cos(a)  # the leg sits at +-75 mm along the bar's right axis
+            cy = hub_y - leg_dx * math.sin(a)
+            cx = float(np.clip(cx, 60, 540))
+            cy = float(np.clip(cy, 60, 540))
+            actions.append(ActionCommand(group, (cx, cy), orient))
+        setup = TrialSetup("manipulator", slope_deg, obstacles, orient, actions[0].gantry_xy_mm,
+                           _terrain_seed(seed, w, i))
+        specs.append(TrialSpec(w, i, seed, setup, tuple(actions), {"orientation_deg": orient, "legs": group}))
+    return specs
+
+
+def robot(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
+    """Quadruped locomotion: ``af_per_orientation`` AF trials and ``other_per_orientation`` trials of
+    each other action, at robot orientations 0/15/30 deg. No obstacles (they are added by augment)."""
+    w = "robot"
+    af = _require(p, "af_per_orientation", w)
+    other = _require(p, "other_per_orientation", w)
+    steps = _require(p, "steps", w, minimum=1)
+    orientations = [float(o) for o in p.get("orientations_deg", [0, 15, 30])]
+    plan = [(o, "AF") for o in orientations for _ in range(af)]
+    plan += [(o, a) for o in orientations for a in ROBOT_ACTIONS if a != "AF" for _ in range(other)]
+    specs = []
+    for i, (orient, action) in enumerate(plan):
+        rng = _rng(seed, w, i)
+        start = (float(rng.uniform(200, 400)), float(rng.uniform(110, 200)))
+        setup = TrialSetup("robot", slope_deg, (), orient, start, _terrain_seed(seed, w, i))
+        specs.append(TrialSpec(w, i, seed, setup, tuple(ActionCommand(action) for _ in range(steps)),
+                               {"orientation_deg": orient, "action": action}))
+    return specs
+
+
+def experiment(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
+    """Held-out robot trials with 1-5 obstacles and random actions (the dataset-evaluation set)."""
+    w = "experiment"
+    n = _require(p, "trials", w)
+    steps = _require(p, "steps", w, minimum=1)
+    kind = p.get("obstacle_kind", "hemisphere")
+    if kind not in ("hemisphere", "rock"):
+        raise ProtocolError(f"params: capture.protocols.experiment.obstacle_kind must be hemisphere or rock, got {kind!r}")
+    specs = []
+    names = list(ROBOT_ACTIONS)
+    for i in range(n):
+        rng = _rng(seed, w, i)
+        orient = float(rng.choice([0.0, 15.0, 30.0]) * rng.choice([-1, 1]))
+        start = (float(rng.uniform(200, 400)), float(rng.uniform(110, 170)))
+        keep = [(start[0], start[1], 150.0), (start[0], start[1] + 150, 60.0)]
+        obstacles = _random_obstacles(rng, 1, 5, kind, (20.0, 27.0), (60, 540, 200, 540), keep)
+        actions = tuple(ActionCommand(names[int(rng.integers(6))]) for _ in range(steps))
+        setup = TrialSetup("robot", slope_deg, obstacles, orient, start, _terrain_seed(seed, w, i))
+        specs.append(TrialSpec(w, i, seed, setup, actions, {"orientation_deg": orient}))
+    return specs
+
+
+BUILDERS = {"pre_spacing": pre_spacing, "pre_robot": pre_robot, "manipulator": manipulator,
+            "robot": robot, "experiment": experiment}
+
+
+def build_plan(capture_params: dict) -> dict[str, list[TrialSpec]]:
+    """Expand ``params.capture`` into trial specs for every enabled protocol."""
+    seed = capture_params.get("seed")
+    if not isinstance(seed, int):
+        raise ProtocolError(f"params: capture.seed must be an integer, got {seed!r}")
+    slope = capture_params.get("slope_deg", 20.0)
+    if not isinstance(slope, (int, float)) or not 0 <= slope <= 35:
+        raise ProtocolError(f"params: capture.slope_deg must be a number in [0, 35], got {slope!r}")
+    protos = capture_params.get("protocols")
+    if not isinstance(protos, dict) or not protos:
+        raise ProtocolError("params: capture.protocols must map protocol names to their settings")
+    unknown = set(protos) - set(BUILDERS)
+    if unknown:
+        raise ProtocolError(f"params: unknown capture protocol(s) {sorted(unknown)}; known: {list(BUILDERS)}")
+    plan = {}
+    for name, p in protos.items():
+        if not isinstance(p, dict):
+            raise ProtocolError(f"params: capture.protocols.{name} must be a mapping")
+        if p.get("enabled", True):
+            plan[name] = BUILDERS[name](p, seed, float(p.get("slope_deg", slope)))
+    return plan

@@ -1,0 +1,140 @@
+"""Serial transports and the clock shared by the drivers and the emulators.
+
+Drivers talk to anything with the pyserial methods they use (:class:`SerialLike`): a real
+``serial.Serial`` (a device path, a pty, or a pyserial URL) or :class:`InProcessTransport`, which
+feeds bytes straight into an emulator. The :class:`Clock` lets tests run motion faster than real
+time while drivers and emulators agree on how long a rotation took.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from typing import Callable, Protocol
+
+from .errors import DevicePortError
+
+
+class SerialLike(Protocol):
+    timeout: float | None
+
+    def write(self, data: bytes) -> int | None: ...
+    def read(self, size: int = 1) -> bytes: ...
+    def read_until(self, expected: bytes = b"\n", size: int | None = None) -> bytes: ...
+    def readline(self, size: int = -1) -> bytes: ...
+    def reset_input_buffer(self) -> None: ...
+    def close(self) -> None: ...
+
+
+class Clock:
+    """Real time. ``monotonic`` in seconds; ``sleep`` blocks."""
+
+    def monotonic(self) -> float:
+        return time.monotonic()
+
+    def sleep(self, s: float) -> None:
+        if s > 0:
+            time.sleep(s)
+
+
+class ScaledClock(Clock):
+    """Time runs ``factor`` times faster than wall time (tests: a 2 s rotation takes 2/factor s)."""
+
+    def __init__(self, factor: float):
+        if factor <= 0:
+            raise ValueError("factor must be > 0")
+        self.factor = factor
+        self._t0 = time.monotonic()
+
+    def monotonic(self) -> float:
+        return (time.monotonic() - self._t0) * self.factor
+
+    def sleep(self, s: float) -> None:
+        if s > 0:
+            time.sleep(s / self.factor)
+
+
+def open_serial(port: str, baud: int, timeout: float, device: str):
+    """Open a device path or pyserial URL; a failure names the device and the port."""
+    import serial
+
+    try:
+        return serial.serial_for_url(port, baudrate=baud, timeout=timeout, write_timeout=max(timeout, 1.0))
+    except (serial.SerialException, OSError, ValueError) as e:
+        raise DevicePortError(device, port, f"cannot open port ({e})") from None
+
+
+class InProcessTransport:
+    """A pyserial-like endpoint whose other side is an emulator in the same process.
+
+    ``write`` hands bytes to ``sink``; the emulator pushes its output with :meth:`feed` (from any
+    thread). Reads block up to ``timeout`` like pyserial.
+    """
+
+    def __init__(self, sink: Callable[[bytes], None], timeout: float | None = 0.1, port: str = "inproc://"):
+        self._sink = sink
+        self.timeout = timeout
+        self.port = port
+        self._buf = bytearray()
+        self._cv = threading.Condition()
+        self.is_open = True
+        self.fd = None  # no OS file descriptor (the dead-man guard needs one)
+
+    # emulator side
+    def feed(self, data: bytes) -> None:
+        with self._cv:
+            self._buf += data
+            self._cv.notify_all()
+
+    # pyserial side
+    @property
+    def in_waiting(self) -> int:
+        with self._cv:
+            return len(self._buf)
+
+    def write(self, data: bytes) -> int:
+        if not self.is_open:
+            raise OSError(f"{self.port}: port is closed")
+        self._sink(bytes(data))
+        return len(data)
+
+    def flush(self) -> None:
+        pass
+
+    def _take_until(self, pred: Callable[[bytearray], int]) -> bytes:
+        deadline = None if self.timeout is None else time.monotonic() + self.timeout
+        with self._cv:
+            while True:
+                n = pred(self._buf)
+                if n > 0:
+                    out = bytes(self._buf[:n])
+                    del self._buf[:n]
+                    return out
+                left = None if deadline is None else deadline - time.monotonic()
+                if left is not None and left <= 0 or not self.is_open:
+                    out = bytes(self._buf)
+                    self._buf.clear()
+                    return out
+                self._cv.wait(left)
+
+    def read(self, size: int = 1) -> bytes:
+        return self._take_until(lambda b: size if len(b) >= size else 0)
+
+    def read_until(self, expected: bytes = b"\n", size: int | None = None) -> bytes:
+        def pred(b: bytearray) -> int:
+            i = b.find(expected)
+            if i >= 0:
+                return i + len(expected)
+            return size if size is not None and len(b) >= size else 0
+        return self._take_until(pred)
+
+    def readline(self, size: int = -1) -> bytes:
+        return self.read_until(b"\n", None if size < 0 else size)
+
+    def reset_input_buffer(self) -> None:
+        with self._cv:
+            self._buf.clear()
+
+    def close(self) -> None:
+        with self._cv:
+            self.is_open = False
+            self._cv.notify_all()

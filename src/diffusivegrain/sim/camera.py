@@ -1,0 +1,119 @@
+"""Top-down depth camera modelled on the RealSense D435i (z16 depth, 1 mm units).
+
+The camera looks along the tank normal from ``height_above_sand_mm``. Each pixel's ray is
+intersected with the composite surface (sand, obstacles, robot or manipulator, tank walls). The
+depth carries stereo noise growing with z^2, 1 mm quantisation, invalid (zero) pixels where the
+second imager is occluded (the band beside raised edges) and a few random dropouts.
+"""
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from ..rig.calibration import CameraCalibration, top_down_calibration
+from .config import CameraConfig
+
+SURFACE_RES_MM = 1.5  # composite surface map resolution
+FLOOR_Z_MM = -900.0  # lab floor beyond the tank, far outside the working range
+
+
+class DepthCamera:
+    def __init__(self, cfg: CameraConfig, tank_mm: tuple[float, float], slope_deg: float):
+        self.cfg = cfg
+        self.tank = tank_mm
+        self.calib: CameraCalibration = top_down_calibration(
+            width=cfg.width, height=cfg.height, fx=cfg.fx, fy=cfg.fy,
+            height_above_sand_mm=cfg.height_above_sand_mm, tank_size_mm=tank_mm, slope_deg=slope_deg,
+            serial="SIM-D435I-0001", model="Intel RealSense D435I (simulated)",
+        )
+        H = cfg.height_above_sand_mm
+        # Surface map covers the camera's footprint at the lowest modelled surface.
+        half_w = (cfg.width / 2 + 2) * H / cfg.fx
+        half_h = (cfg.height / 2 + 2) * H / cfg.fy
+        cxt, cyt = tank_mm[0] / 2, tank_mm[1] / 2
+        self.x0, self.y0 = cxt - half_w, cyt - half_h
+        self.mw = int(math.ceil(2 * half_w / SURFACE_RES_MM))
+        self.mh = int(math.ceil(2 * half_h / SURFACE_RES_MM))
+        xs = self.x0 + (np.arange(self.mw) + 0.5) * SURFACE_RES_MM
+        ys = self.y0 + (np.arange(self.mh) + 0.5) * SURFACE_RES_MM
+        self.map_x, self.map_y = xs, ys
+        inside_x = (xs >= 0) & (xs < tank_mm[0])
+        inside_y = (ys >= 0) & (ys < tank_mm[1])
+        wall = 10.0
+        rim_x = (xs >= -wall) & (xs < tank_mm[0] + wall)
+        rim_y = (ys >= -wall) & (ys < tank_mm[1] + wall)
+        self.inside = inside_y[:, None] & inside_x[None, :]
+        rim = rim_y[:, None] & rim_x[None, :]
+        self.background = np.where(rim & ~self.inside, cfg.wall_height_mm, FLOOR_Z_MM).astype(np.float32)
+        # Tank interior location inside the surface map.
+        self.ix0 = int(np.argmax(inside_x))
+        self.iy0 = int(np.argmax(inside_y))
+        self.iw = int(inside_x.sum())
+        self.ih = int(inside_y.sum())
+        u = np.arange(cfg.width, dtype=np.float32)[None, :]
+        v = np.arange(cfg.height, dtype=np.float32)[:, None]
+        self._ku = np.broadcast_to((u - self.calib.cx) / cfg.fx, (cfg.height, cfg.width)).astype(np.float32)
+        self._kv = np.broadcast_to((v - self.calib.cy) / cfg.fy, (cfg.height, cfg.width)).astype(np.float32)
+        self.frame_number = 0
+
+    def surface_map(self, sand_h: np.ndarray) -> np.ndarray:
+        """Composite surface (mm, tank z) on the map grid, starting from the sand bed."""
+        surf = self.background.copy()
+        sand = cv2.resize(sand_h.astype(np.float32), (self.iw, self.ih), interpolation=cv2.INTER_LINEAR)
+        surf[self.iy0 : self.iy0 + self.ih, self.ix0 : self.ix0 + self.iw] = sand
+        return surf
+
+    def stamp(self, surf: np.ndarray, x: float, y: float, reach: float, fn) -> None:
+        """surf = max(surf, fn(X, Y)) over the map cells within ``reach`` of (x, y)."""
+        j0 = max(int((x - reach - self.x0) / SURFACE_RES_MM), 0)
+        j1 = min(int((x + reach - self.x0) / SURFACE_RES_MM) + 1, self.mw)
+        i0 = max(int((y - reach - self.y0) / SURFACE_RES_MM), 0)
+        i1 = min(int((y + reach - self.y0) / SURFACE_RES_MM) + 1, self.mh)
+        if j0 >= j1 or i0 >= i1:
+            return
+        X, Y = np.meshgrid(self.map_x[j0:j1], self.map_y[i0:i1])
+        np.maximum(surf[i0:i1, j0:j1], fn(X, Y).astype(np.float32), out=surf[i0:i1, j0:j1])
+
+    def stamp_polygon(self, surf: np.ndarray, corners_xy: np.ndarray, z: float) -> None:
+        """Raise a flat-topped box with the given tank-frame outline to height z."""
+        pts = np.round((corners_xy - [self.x0, self.y0]) / SURFACE_RES_MM - 0.5).astype(np.int32)
+        mask = np.zeros(surf.shape, np.uint8)
+        cv2.fillConvexPoly(mask, pts, 1)
+        np.maximum(surf, np.where(mask > 0, np.float32(z), np.float32(-1e9)), out=surf)
+
+    def render(self, surf: np.ndarray, rng: np.random.Generator, timestamp: float):
+        """Ray-cast the surface map into a z16 depth frame."""
+        from ..rig.base import DepthFrame
+
+        c = self.cfg
+        H = np.float32(c.height_above_sand_mm)
+        cxt, cyt = self.tank[0] / 2, self.tank[1] / 2
+        s = np.zeros((c.height, c.width), np.float32)
+        for _ in range(3):  # fixed-point ray / surface intersection
+            Z = H - s
+            mx = ((cxt + self._ku * Z) - self.x0) / SURFACE_RES_MM - 0.5
+            my = ((cyt - self._kv * Z) - self.y0) / SURFACE_RES_MM - 0.5
+            s = cv2.remap(surf, mx.astype(np.float32), my.astype(np.float32), cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=float(FLOOR_Z_MM))
+        Z = H - s
+        fb = np.float32(c.fx * c.baseline_mm)
+        disp = fb / Z
+        invalid = self._occluded(disp)
+        sigma = Z * Z * np.float32(c.subpixel) / fb
+        depth = Z + sigma * rng.standard_normal(Z.shape, dtype=np.float32)
+        invalid |= rng.random(Z.shape, dtype=np.float32) < c.dropout
+        invalid |= (Z < 280.0) | (Z > 10000.0)  # D435 min-z at 848x480 and max range
+        out = np.where(invalid, 0, np.rint(depth)).astype(np.uint16)
+        self.frame_number += 1
+        return DepthFrame(out, timestamp, self.frame_number)
+
+    @staticmethod
+    def _occluded(disp: np.ndarray) -> np.ndarray:
+        """Pixels hidden from the right imager: a nearer point to their right covers them."""
+        span = int(math.ceil(float(disp.max() - disp.min())))
+        occ = np.zeros(disp.shape, bool)
+        for k in range(1, min(span, 40) + 1):
+            occ[:, :-k] |= (disp[:, k:] - disp[:, :-k]) >= k
+        return occ

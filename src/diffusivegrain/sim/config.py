@@ -1,0 +1,108 @@
+"""Typed simulator configuration (params.yaml section ``sim``)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+
+@dataclass(frozen=True)
+class SandConfig:
+    grid_mm: float = 5.0
+    angle_of_repose_deg: float = 26.0  # flowing sand stops below this slope
+    angle_max_stability_deg: float = 30.0  # static sand starts to flow above this slope
+    flow_depth_mm: float = 5.0  # thickness of the flowing surface layer (~15 grain diameters)
+    relax: float = 0.4
+    tol_mm: float = 0.01
+    obstacle_friction_deg: float = 27.0  # rock/PLA on glass beads, mu ~ 0.5: slides on steeper support
+    groom_amplitude_mm: float = 1.5  # random perturbation of the groomed surface
+    groom_wavelength_mm: float = 60.0
+
+
+@dataclass(frozen=True)
+class LegConfig:
+    radius_mm: float = 30.0  # C-leg, 6.0 cm diameter
+    width_mm: float = 15.0
+    hub_height_mm: float = 10.0  # rotation centre above the sand
+    throw_distance_mm: float = 55.0  # sand flung backward, landing centre behind the hub
+    throw_spread_mm: float = 18.0
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    width_mm: float = 150.0
+    length_mm: float = 150.0
+    leg_x_mm: float = 67.5  # lateral offset of leg centres
+    leg_y_mm: float = 60.0  # fore-aft offset of leg centres
+    stride_mm: float = 14.0  # forward travel of an unloaded active leg per sand interaction
+    passive_drag_ratio: float = 12.0  # planted leg resistance / rotating (fluidising) leg resistance
+    gravity_slip_mm: float = 2.0  # down-slope slip per interaction with all legs rotating, at 20 deg
+    slip_per_deg: float = 0.03  # extra slip per degree of local up-hill pitch beyond the slope
+    loose_slip_per_mm: float = 0.02  # extra slip per mm of disturbed sand under the leg
+    stride_noise: float = 0.12  # granular variability of each leg's stride
+    body_height_mm: float = 80.0
+    head_height_mm: float = 110.0
+
+
+@dataclass(frozen=True)
+class ManipulatorConfig:
+    leg_spacing_mm: float = 150.0
+    motor_height_mm: float = 70.0
+    bar_height_mm: float = 95.0
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    width: int = 848
+    height: int = 480
+    fx: float = 427.0
+    fy: float = 427.0
+    height_above_sand_mm: float = 600.0
+    baseline_mm: float = 50.0
+    subpixel: float = 0.08  # stereo matching RMS error in pixels (noise ~ z^2)
+    wall_height_mm: float = 100.0
+    dropout: float = 0.002  # random invalid pixels
+    fps: float = 15.0
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    tank_mm: tuple[float, float] = (600.0, 600.0)
+    sand: SandConfig = field(default_factory=SandConfig)
+    leg: LegConfig = field(default_factory=LegConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    manipulator: ManipulatorConfig = field(default_factory=ManipulatorConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    frames_per_action: int = 1  # frames captured during each action (the last is the settled state)
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "SimConfig":
+        d = dict(d or {})
+        subs = {"sand": SandConfig, "leg": LegConfig, "robot": RobotConfig,
+                "manipulator": ManipulatorConfig, "camera": CameraConfig}
+        kw = {}
+        for f in fields(cls):
+            if f.name not in d:
+                continue
+            v = d.pop(f.name)
+            if f.name in subs:
+                kw[f.name] = _build(subs[f.name], v, f"sim.{f.name}")
+            elif f.name == "tank_mm":
+                kw[f.name] = tuple(float(x) for x in v)
+            else:
+                kw[f.name] = v
+        if d:
+            raise ValueError(f"params: unknown key(s) in sim: {sorted(d)}")
+        cfg = cls(**kw)
+        if cfg.frames_per_action < 1:
+            raise ValueError("params: sim.frames_per_action must be >= 1")
+        return cfg
+
+
+def _build(klass, values: dict, where: str):
+    names = {f.name for f in fields(klass)}
+    unknown = set(values or {}) - names
+    if unknown:
+        raise ValueError(f"params: unknown key(s) in {where}: {sorted(unknown)}")
+    try:
+        return klass(**(values or {}))
+    except TypeError as e:
+        raise ValueError(f"params: {where}: {e}") from None

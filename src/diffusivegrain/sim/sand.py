@@ -1,0 +1,222 @@
+"""Height-field granular flow on a tilted tank, with stick-slip hysteresis.
+
+The sand surface is a height map ``h[iy, ix]`` (mm along the tank normal, groomed surface = 0) on a
+square grid of spacing ``dx`` (mm); ``iy`` runs up-slope. Gravity elevation of a cell is
+``E = y sin(phi) + h cos(phi)``. Sand moves from a cell to one of its 8 neighbours when the local
+slope ``dE / horizontal distance`` exceeds a threshold (Kim et al. 2019 relaxation rule):
+
+- a static cell starts to flow above ``tan(theta_start)``, the angle of maximum stability;
+- a flowing cell, or a static cell touched by flowing sand, keeps flowing down to
+  ``tan(theta_stop)``, the angle of repose (Daerr & Douady 1999 hysteresis).
+
+A groomed slope below ``theta_start`` therefore stays put, while a pit triggers an avalanche that
+retrogresses up-slope until slopes fall below the angle of repose, and deposits down-slope.
+Transfers conserve volume exactly; the tank walls are closed.
+
+Cells under an obstacle (``owner >= 0``) receive no sand from outside that obstacle: rocks dam the
+flow. Sand leaving an obstacle's footprint carries the obstacle: each transfer of height ``q`` moves
+the surface layer of thickness ``flow_depth`` by ``q * dx / flow_depth`` along the transfer, and an
+obstacle moves with the mean surface displacement of its footprint, and sand dammed against
+an obstacle pushes it the same way.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+_OFFS = np.array(
+    [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.int64
+)  # (diy, dix)
+
+
+@nb.njit(cache=True, nogil=True)
+def _relax(
+    h, flowing, owner, n_owner_cells, disp, tan_start, tan_stop, sin_phi, cos_phi, dx, flow_depth,
+    relax, max_iters, tol,
+):
+    """Iterate the flow rule in place. Returns (iterations, volume moved in mm^3)."""
+    ny, nx = h.shape
+    dh = np.zeros_like(h)
+    nxt = np.zeros((ny, nx), dtype=np.uint8)
+    moved_total = 0.0
+    it = 0
+    # bounding box of the cells that may move
+    active_rows = np.zeros(ny, dtype=np.uint8)
+    for i in range(ny):
+        for j in range(nx):
+            if flowing[i, j]:
+                active_rows[i] = 1
+                break
+    for it in range(max_iters):
+        any_move = False
+        i_lo, i_hi = ny, -1
+        for i in range(ny):
+            if active_rows[i]:
+                if i < i_lo:
+                    i_lo = i
+                i_hi = i
+        if i_hi < 0:
+            break
+        i_lo = max(i_lo - 1, 0)
+        i_hi = min(i_hi + 1, ny - 1)
+        for i in range(i_lo, i_hi + 1):
+            for j in range(nx):
+                # agitated if this cell or a neighbour flowed last iteration
+                agit = flowing[i, j]
+                if not agit:
+                    for k in range(8):
+                        ii = i + _OFFS[k, 0]
+                        jj = j + _OFFS[k, 1]
+                        if 0 <= ii < ny and 0 <= jj < nx and flowing[ii, jj]:
+                            agit = 1
+                            break
+                b = tan_stop if agit else tan_start
+                hc = h[i, j]
+                oc = owner[i, j]
+                out = 0.0
+                for k in range(8):
+                    di = _OFFS[k, 0]
+                    dj = _OFFS[k, 1]
+                    ii = i + di
+                    jj = j + dj
+                    if ii < 0 or ii >= ny or jj < 0 or jj >= nx:
+                        continue
+                    on = owner[ii, jj]
+                    dE = -di * dx * sin_phi + (hc - h[ii, jj]) * cos_phi
+                    H = dx * math.sqrt(dj * dj + (di * cos_phi) ** 2)
+                    s = dE / H
+                    if s > b and on >= 0 and on != oc:
+                        # rocks dam the flow; the stopped sand pushes the rock
+                        q = relax * (s - b) * H / (2.0 * cos_phi)
+                        norm = math.sqrt(di * di + dj * dj)
+                        step = q * dx / flow_depth / n_owner_cells[on]
+                        disp[on, 0] += step * dj / norm
+                        disp[on, 1] += step * di / norm
+                        continue
+                    if s > b:
+                        q = relax * (s - b) * H / (2.0 * cos_phi)
+                        dh[i, j] -= q
+                        dh[ii, jj] += q
+                        out += q
+                        if oc >= 0:
+                            norm = math.sqrt(di * di + dj * dj)
+                            step = q * dx / flow_depth / n_owner_cells[oc]
+                            disp[oc, 0] += step * dj / norm
+                            disp[oc, 1] += step * di / norm
+                if out > tol:
+                    nxt[i, j] = 1
+                    any_move = True
+                    moved_total += out
+        for i in range(ny):
+            active_rows[i] = 0
+        for i in range(i_lo, i_hi + 1):
+            for j in range(nx):
+                if dh[i, j] != 0.0:
+                    h[i, j] += dh[i, j]
+                    dh[i, j] = 0.0
+                flowing[i, j] = nxt[i, j]
+                if nxt[i, j]:
+                    active_rows[i] = 1
+                    if i > 0:
+                        active_rows[i - 1] = 1
+                    if i < ny - 1:
+                        active_rows[i + 1] = 1
+                nxt[i, j] = 0
+        if not any_move:
+            break
+    return it + 1, moved_total * dx * dx
+
+
+def steepness_seed(h: np.ndarray, tan_start: float, sin_phi: float, cos_phi: float, dx: float) -> np.ndarray:
+    """Mark cells whose steepest downhill slope exceeds the angle of maximum stability."""
+    E = (np.arange(h.shape[0])[:, None] * dx) * sin_phi + h * cos_phi
+    seed = np.zeros(h.shape, dtype=np.uint8)
+    for di, dj in _OFFS:
+        H = dx * math.sqrt(dj * dj + (di * cos_phi) ** 2)
+        En = np.full_like(E, np.inf)
+        ys = slice(max(di, 0), h.shape[0] + min(di, 0))
+        xs = slice(max(dj, 0), h.shape[1] + min(dj, 0))
+        yd = slice(max(-di, 0), h.shape[0] + min(-di, 0))
+        xd = slice(max(-dj, 0), h.shape[1] + min(-dj, 0))
+        En[yd, xd] = E[ys, xs]
+        seed |= ((E - En) / H > tan_start).astype(np.uint8)
+    return seed
+
+
+class SandBed:
+    """The sand surface of the tank and its flow rule."""
+
+    def __init__(
+        self,
+        size_mm: tuple[float, float],
+        dx_mm: float,
+        slope_deg: float,
+        angle_of_repose_deg: float,
+        angle_max_stability_deg: float,
+        flow_depth_mm: float,
+        relax: float = 0.125,
+        tol_mm: float = 1e-3,
+        max_iters: int = 4000,
+    ):
+        if not 0 <= slope_deg < angle_max_stability_deg:
+            raise ValueError(
+                f"sim.slope_deg={slope_deg} must be below the angle of maximum stability "
+                f"{angle_max_stability_deg}"
+            )
+        if angle_of_repose_deg > angle_max_stability_deg:
+            raise ValueError("sim.sand: angle_of_repose_deg must not exceed angle_max_stability_deg")
+        self.dx = float(dx_mm)
+        self.nx = int(round(size_mm[0] / dx_mm))
+        self.ny = int(round(size_mm[1] / dx_mm))
+        self.slope_deg = float(slope_deg)
+        phi = math.radians(slope_deg)
+        self.sin_phi, self.cos_phi = math.sin(phi), math.cos(phi)
+        self.tan_stop = math.tan(math.radians(angle_of_repose_deg))
+        self.tan_start = math.tan(math.radians(angle_max_stability_deg))
+        self.flow_depth = float(flow_depth_mm)
+        self.relax_factor = float(relax)
+        self.tol = float(tol_mm)
+        self.max_iters = int(max_iters)
+        self.h = np.zeros((self.ny, self.nx), dtype=np.float64)
+        self.flowing = np.zeros((self.ny, self.nx), dtype=np.uint8)
+        self.lost_mm3 = 0.0  # sand thrown out of the tank
+
+    @property
+    def volume_mm3(self) -> float:
+        return float(self.h.sum() * self.dx * self.dx)
+
+    def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
+        x = (np.arange(self.nx) + 0.5) * self.dx
+        y = (np.arange(self.ny) + 0.5) * self.dx
+        return x, y
+
+    def seed_unstable(self) -> None:
+        """Mark cells steeper than the angle of maximum stability as flowing."""
+        self.flowing |= steepness_seed(self.h, self.tan_start, self.sin_phi, self.cos_phi, self.dx)
+
+    def relax(
+        self, owner: np.ndarray | None = None, n_owner_cells: np.ndarray | None = None,
+        max_iters: int | None = None,
+    ) -> tuple[int, float, np.ndarray]:
+        """Run the flow rule. Returns (iterations, moved volume mm^3, obstacle displacement (K, 2) mm)."""
+        if owner is None:
+            owner = np.full(self.h.shape, -1, dtype=np.int16)
+            n_owner_cells = np.ones(1, dtype=np.float64)
+        disp = np.zeros((max(len(n_owner_cells), 1), 2), dtype=np.float64)
+        iters, moved = _relax(
+            self.h, self.flowing, owner, np.maximum(n_owner_cells, 1.0).astype(np.float64), disp,
+            self.tan_start, self.tan_stop, self.sin_phi, self.cos_phi, self.dx, self.flow_depth,
+            self.relax_factor, max_iters or self.max_iters, self.tol,
+        )
+        return iters, moved, disp
+
+    def settle(self, max_iters: int | None = None) -> tuple[int, float]:
+        """Relax bare sand (no obstacles) to rest."""
+        self.seed_unstable()
+        iters, moved, _ = self.relax(max_iters=max_iters)
+        return iters, moved
+
+    def is_flowing(self) -> bool:
+        return bool(self.flowing.any())

@@ -1,0 +1,343 @@
+"""The simulated tank: sand bed, obstacles, legs, the quadruped and the gantry manipulator.
+
+All positions are in the tank frame (mm; x lateral, y up-slope). Headings are angles from +x,
+counter-clockwise (the paper's atan2 convention), so a robot facing up-slope has phi = pi/2.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..rig.actions import legs_for
+from .config import SimConfig
+from .obstacles import Obstacle, footprint_owner, resolve_contacts
+from .sand import SandBed
+
+BODY_LEG_OFFSETS = {  # body frame (x right, y forward), in units of (leg_x, leg_y)
+    "LF": (-1.0, 1.0), "RF": (1.0, 1.0), "LH": (-1.0, -1.0), "RH": (1.0, -1.0),
+}
+DANGER_HALF_ANGLE = math.pi / 4  # paper Sec. 4.4, beta = pi/4
+SETTLE_CHUNK = 12  # flow iterations between obstacle updates
+
+
+@dataclass
+class Pose:
+    x: float
+    y: float
+    phi: float  # heading, rad from +x
+
+    def to_world(self, bx: float, by: float) -> tuple[float, float]:
+        """Body-frame (x right, y forward) -> tank frame."""
+        fx, fy = math.cos(self.phi), math.sin(self.phi)  # forward
+        rx, ry = fy, -fx  # right
+        return self.x + bx * rx + by * fx, self.y + bx * ry + by * fy
+
+    def as_list(self) -> list[float]:
+        return [self.x, self.y, self.phi]
+
+
+@dataclass
+class InteractionReport:
+    excavated_mm3: float = 0.0
+    flow_iterations: int = 0
+    moved_mm3: float = 0.0
+    events: list[str] = field(default_factory=list)
+
+
+class SimWorld:
+    def __init__(self, cfg: SimConfig, slope_deg: float, rng: np.random.Generator):
+        s = cfg.sand
+        self.cfg = cfg
+        self.rng = rng
+        self.sand = SandBed(cfg.tank_mm, s.grid_mm, slope_deg, s.angle_of_repose_deg,
+                            s.angle_max_stability_deg, s.flow_depth_mm, s.relax, s.tol_mm)
+        self.obstacles: list[Obstacle] = []
+        self.robot: Pose | None = None
+        self.manipulator: Pose | None = None  # bar centre and heading of the leg pair
+        self.flipped = False
+        self.time_s = 0.0
+
+    # --- set-up ---------------------------------------------------------------------------
+    def groom(self) -> None:
+        """Level the sand at the slope, with smooth random perturbations (terrain memory starts here)."""
+        s = self.cfg.sand
+        ny, nx = self.sand.h.shape
+        coarse = max(2, int(round(self.cfg.tank_mm[0] / s.groom_wavelength_mm)))
+        noise = self.rng.normal(0.0, 1.0, (coarse + 1, coarse + 1))
+        import cv2
+
+        field_ = cv2.resize(noise, (nx, ny), interpolation=cv2.INTER_CUBIC)
+        field_ *= s.groom_amplitude_mm / max(field_.std(), 1e-9)
+        self.sand.h[:] = field_ - field_.mean()
+        self.sand.flowing[:] = 0
+        self.sand.lost_mm3 = 0.0
+        self.sand.settle()
+
+    def place_obstacle(self, ob: Obstacle) -> None:
+        self.obstacles.append(ob)
+        self._update_obstacle_bases()
+
+    # --- sand helpers ---------------------------------------------------------------------
+    def sand_height_at(self, x: float, y: float) -> float:
+        dx = self.sand.dx
+        j = min(max(int(x / dx), 0), self.sand.nx - 1)
+        i = min(max(int(y / dx), 0), self.sand.ny - 1)
+        return float(self.sand.h[i, j])
+
+    def _local_frame(self, x0: float, y0: float, heading: float, reach: float):
+        """Cells within ``reach`` of (x0, y0), with along-heading s and lateral t coordinates."""
+        dx = self.sand.dx
+        j0, j1 = max(int((x0 - reach) / dx), 0), min(int((x0 + reach) / dx) + 1, self.sand.nx)
+        i0, i1 = max(int((y0 - reach) / dx), 0), min(int((y0 + reach) / dx) + 1, self.sand.ny)
+        X, Y = np.meshgrid((np.arange(j0, j1) + 0.5) * dx, (np.arange(i0, i1) + 0.5) * dx)
+        c, s_ = math.cos(heading), math.sin(heading)
+        S = (X - x0) * c + (Y - y0) * s_
+        T = -(X - x0) * s_ + (Y - y0) * c
+        return (slice(i0, i1), slice(j0, j1)), S, T
+
+    def carve_leg(
+        self, x: float, y: float, heading: float, hub_z: float, s_range: tuple[float, float] | None = None
+    ) -> float:
+        """One leg-sand interaction: the C-leg sweeps backward and flings the sand behind it.
+
+        Cuts the sand under the leg's circular arc (radius R, hub at ``hub_z``) within the leg
+        width, and deposits the same volume behind the leg. ``s_range`` limits the cut to part of
+        the arc (along-heading coordinates), for sub-steps of one sweep. Returns the volume (mm^3).
+        """
+        L = self.cfg.leg
+        dx = self.sand.dx
+        reach = L.radius_mm + L.throw_distance_mm + 3 * L.throw_spread_mm
+        sl, S, T = self._local_frame(x, y, heading, reach)
+        h = self.sand.h[sl]
+        in_strip = np.abs(T) <= L.width_mm / 2
+        if s_range is not None:
+            in_strip &= (S >= s_range[0]) & (S < s_range[1])
+        arc = np.where(np.abs(S) < L.radius_mm, hub_z - np.sqrt(np.clip(L.radius_mm**2 - S**2, 0, None)), np.inf)
+        cut = np.where(in_strip, np.clip(h - arc, 0, None), 0.0)
+        vol = float(cut.sum() * dx * dx)
+        if vol <= 0:
+            return 0.0
+        h -= cut
+        # Ballistic deposit behind the leg; sand landing outside the tank is lost.
+        w = np.exp(-0.5 * ((S + L.throw_distance_mm) / L.throw_spread_mm) ** 2) * np.exp(
+            -0.5 * (T / (L.width_mm / 2 + L.throw_spread_mm / 2)) ** 2
+        )
+        total_w = self._full_weight(L)
+        if w.sum() > 0:
+            h += w / total_w * (vol / (dx * dx))
+            self.sand.lost_mm3 += vol * max(0.0, 1.0 - float(w.sum()) / total_w)
+        return vol
+
+    def _full_weight(self, L) -> float:
+        """Sum of the throw kernel over an unbounded grid (so out-of-tank sand counts as lost)."""
+        dx = self.sand.dx
+        return (2 * math.pi) * (L.throw_spread_mm / dx) * ((L.width_mm / 2 + L.throw_spread_mm / 2) / dx)
+
+    # --- obstacles ------------------------------------------------------------------------
+    def _update_obstacle_bases(self) -> None:
+        for ob in self.obstacles:
+            ob.z_base = self.sand_height_at(ob.x, ob.y)
+
+    def settle(self, max_chunks: int = 400) -> tuple[int, float]:
+        """Let the avalanche run out; obstacles ride the flowing layer, slide off undermined
+        support, and collide."""
+        self.sand.seed_unstable()
+        if not self.obstacles:
+            it, moved, _ = self.sand.relax()
+            return it, moved
+        total_it, total_moved = 0, 0.0
+        for _ in range(max_chunks):
+            owner, counts = footprint_owner(self.obstacles, self.sand.nx, self.sand.ny, self.sand.dx)
+            it, moved, disp = self.sand.relax(owner, counts, SETTLE_CHUNK)
+            total_it += it
+            total_moved += moved
+            slid = False
+            for k, ob in enumerate(self.obstacles):
+                sx, sy = self._support_slide(ob)
+                slid |= (sx != 0.0 or sy != 0.0)
+                disp[k, 0] += sx
+                disp[k, 1] += sy
+            step = np.hypot(disp[:, 0], disp[:, 1])
+            for k, ob in enumerate(self.obstacles):
+                ob.x = float(np.clip(ob.x + disp[k, 0], ob.radius, self.cfg.tank_mm[0] - ob.radius))
+                ob.y = float(np.clip(ob.y + disp[k, 1], ob.radius, self.cfg.tank_mm[1] - ob.radius))
+            resolve_contacts(self.obstacles, step[: len(self.obstacles)])
+            if slid:
+                self.sand.seed_unstable()
+            elif not self.sand.is_flowing():
+                break
+        self._update_obstacle_bases()
+        return total_it, total_moved
+
+    def _support_slide(self, ob: Obstacle) -> tuple[float, float]:
+        """Rigid-body sliding: if the sand plane supporting the obstacle (least-squares fit over its
+        footprint and rim) is steeper than the obstacle-sand friction angle, it slides down-hill."""
+        dx = self.sand.dx
+        r = ob.max_radius + dx
+        j0, j1 = max(int((ob.x - r) / dx), 0), min(int((ob.x + r) / dx) + 1, self.sand.nx)
+        i0, i1 = max(int((ob.y - r) / dx), 0), min(int((ob.y + r) / dx) + 1, self.sand.ny)
+        X, Y = np.meshgrid((np.arange(j0, j1) + 0.5) * dx - ob.x, (np.arange(i0, i1) + 0.5) * dx - ob.y)
+        m = X**2 + Y**2 <= r * r
+        if m.sum() < 6:
+            return 0.0, 0.0
+        A = np.stack([X[m], Y[m], np.ones(m.sum())], axis=1)
+        gx, gy, _ = np.linalg.lstsq(A, self.sand.h[i0:i1, j0:j1][m], rcond=None)[0]
+        ex = self.sand.cos_phi * gx
+        ey = self.sand.sin_phi + self.sand.cos_phi * gy
+        tan_s = math.hypot(ex, ey)
+        tan_f = math.tan(math.radians(self.cfg.sand.obstacle_friction_deg))
+        if tan_s <= tan_f:
+            return 0.0, 0.0
+        dist = min(dx, dx * (tan_s - tan_f) / tan_f)
+        return -dist * ex / tan_s, -dist * ey / tan_s
+
+    def leg_hits(self, x: float, y: float, heading: float) -> list[int]:
+        """Obstacles whose footprint the leg's sweep (arc chord x leg width) touches."""
+        L = self.cfg.leg
+        c, s_ = math.cos(heading), math.sin(heading)
+        hits = []
+        for k, ob in enumerate(self.obstacles):
+            S = (ob.x - x) * c + (ob.y - y) * s_
+            T = -(ob.x - x) * s_ + (ob.y - y) * c
+            if abs(S) < L.radius_mm + ob.max_radius * 0.6 and abs(T) < L.width_mm / 2 + ob.max_radius * 0.9:
+                hits.append(k)
+        return hits
+
+    def push_obstacle(self, k: int, heading: float, dist: float) -> None:
+        ob = self.obstacles[k]
+        ob.x = float(np.clip(ob.x - dist * math.cos(heading), ob.radius, self.cfg.tank_mm[0] - ob.radius))
+        ob.y = float(np.clip(ob.y - dist * math.sin(heading), ob.radius, self.cfg.tank_mm[1] - ob.radius))
+
+    # --- actuators ------------------------------------------------------------------------
+    def leg_positions(self, pose: Pose, legs: tuple[str, ...], spacing_x: float, spacing_y: float):
+        return {leg: pose.to_world(BODY_LEG_OFFSETS[leg][0] * spacing_x, BODY_LEG_OFFSETS[leg][1] * spacing_y)
+                for leg in legs}
+
+    def manipulator_sweep(self, legs: tuple[str, ...], s_range: tuple[float, float]) -> InteractionReport:
+        """Part of one leg-sand interaction of the gantry legs at the fixed manipulator pose."""
+        assert self.manipulator is not None
+        rep = InteractionReport()
+        half = self.cfg.manipulator.leg_spacing_mm / 2
+        for leg, (x, y) in self.leg_positions(self.manipulator, legs, half, 0.0).items():
+            for k in self.leg_hits(x, y, self.manipulator.phi):
+                rep.events.append(f"leg_obstacle_contact:{leg}:{k}")
+                self.push_obstacle(k, self.manipulator.phi, 0.25 * self.cfg.leg.radius_mm * self._arc_frac(s_range))
+            rep.excavated_mm3 += self.carve_leg(x, y, self.manipulator.phi, self.cfg.leg.hub_height_mm, s_range)
+        rep.flow_iterations, rep.moved_mm3 = self.settle()
+        return rep
+
+    def _arc_frac(self, s_range: tuple[float, float]) -> float:
+        return (s_range[1] - s_range[0]) / (2 * self.cfg.leg.radius_mm)
+
+    def plan_robot_interaction(self, legs: tuple[str, ...]) -> tuple[np.ndarray, list[str]]:
+        """Body-frame twist of one leg-sand interaction (half a rotation), and contact events."""
+        assert self.robot is not None
+        R = self.cfg.robot
+        pose = self.robot
+        pos = self.leg_positions(pose, tuple(BODY_LEG_OFFSETS), R.leg_x_mm, R.leg_y_mm)
+        events: list[str] = []
+        stalled = self.flipped
+        for leg in legs:
+            for k in self.leg_hits(*pos[leg], pose.phi):
+                ob = self.obstacles[k]
+                events.append(f"leg_obstacle_contact:{leg}:{k}")
+                bearing = math.atan2(ob.y - pose.y, ob.x - pose.x)
+                delta = math.atan2(math.sin(bearing - pose.phi), math.cos(bearing - pose.phi))
+                if abs(delta) <= DANGER_HALF_ANGLE and leg in ("LF", "RF"):
+                    if ob.peak_height >= 0.8 * self.cfg.leg.radius_mm:
+                        events.append("flip")
+                        self.flipped = True
+                    else:
+                        events.append("stall")
+                    stalled = True
+                self.push_obstacle(k, pose.phi, 0.25 * self.cfg.leg.radius_mm)
+        du = np.zeros(3) if stalled else self._body_motion(pose, legs, pos)
+        return du, events
+
+    def robot_sweep(self, legs: tuple[str, ...], du: np.ndarray, s_range: tuple[float, float]) -> InteractionReport:
+        """Part of one interaction: the body moves by ``du`` while the legs dig along the way."""
+        assert self.robot is not None
+        R = self.cfg.robot
+        rep = InteractionReport()
+        if self.flipped:
+            return rep
+        mid = self._moved(self.robot, 0.5 * du)
+        for leg, (x, y) in self.leg_positions(mid, legs, R.leg_x_mm, R.leg_y_mm).items():
+            hub = self.sand_height_at(x, y) + self.cfg.leg.hub_height_mm
+            rep.excavated_mm3 += self.carve_leg(x, y, mid.phi, hub, s_range)
+        self.robot = self._moved(self.robot, du)
+        rep.flow_iterations, rep.moved_mm3 = self.settle()
+        return rep
+
+    def robot_in_tank(self, margin: float = 0.0) -> bool:
+        if self.robot is None:
+            return True
+        half = 0.5 * math.hypot(self.cfg.robot.width_mm, self.cfg.robot.length_mm) * 0.7
+        return (half - margin <= self.robot.x <= self.cfg.tank_mm[0] - half + margin
+                and half - margin <= self.robot.y <= self.cfg.tank_mm[1] - half + margin)
+
+    def _moved(self, pose: Pose, du: np.ndarray) -> Pose:
+        """Apply a body-frame twist (dx right, dy forward, dphi) to a pose."""
+        x, y = pose.to_world(du[0], du[1])
+        return Pose(x, y, pose.phi + du[2])
+
+    def _body_motion(self, pose: Pose, active: tuple[str, ...], pos: dict) -> np.ndarray:
+        """Quasi-static resistive balance of the four legs (body-frame twist for one interaction).
+
+        Rotating legs fluidise the sand and pull toward a stride ``d_i`` with a low resistance;
+        planted legs resist with ``passive_drag_ratio`` times more. Gravity pulls the body down-slope.
+        Minimises sum_i C_i |A_i u - d_i|^2 - 2 g.u over u = (dx, dy, dphi).
+        """
+        R = self.cfg.robot
+        M = np.zeros((3, 3))
+        rhs = np.zeros(3)
+        phi_s = math.radians(self.sand.slope_deg)
+        sum_c_all = 0.0
+        for leg, (bx, by) in BODY_LEG_OFFSETS.items():
+            xi, yi = bx * R.leg_x_mm, by * R.leg_y_mm
+            A = np.array([[1.0, 0.0, -yi], [0.0, 1.0, xi]])
+            if leg in active:
+                c = 1.0
+                d = np.array([0.0, self._stride(pose, *pos[leg])])
+            else:
+                c = R.passive_drag_ratio
+                d = np.zeros(2)
+            sum_c_all += c
+            M += c * A.T @ A
+            rhs += c * A.T @ d
+        # Gravity: calibrated so that with all four legs rotating it slips gravity_slip_mm at 20 deg.
+        g_mag = R.gravity_slip_mm * 4.0 * math.sin(phi_s) / math.sin(math.radians(20.0))
+        down_world = np.array([0.0, -1.0])
+        fx, fy = math.cos(pose.phi), math.sin(pose.phi)
+        g_body = np.array([down_world @ np.array([fy, -fx]), down_world @ np.array([fx, fy])]) * g_mag
+        rhs[:2] += g_body
+        return np.linalg.solve(M, rhs)
+
+    def _stride(self, pose: Pose, x: float, y: float) -> float:
+        """Forward travel a rotating leg gives on the local terrain (slip grows uphill and in loose sand)."""
+        R = self.cfg.robot
+        fx, fy = math.cos(pose.phi), math.sin(pose.phi)
+        ahead = self.sand_height_at(x + 20 * fx, y + 20 * fy)
+        behind = self.sand_height_at(x - 20 * fx, y - 20 * fy)
+        groomed_pitch = math.atan(math.tan(math.radians(self.sand.slope_deg)) * fy)
+        pitch = math.atan(math.tan(groomed_pitch) + (ahead - behind) / 40.0)
+        loose = abs(self.sand_height_at(x, y))
+        slip = R.slip_per_deg * max(0.0, math.degrees(pitch - groomed_pitch)) + R.loose_slip_per_mm * loose
+        noise = 1.0 + R.stride_noise * float(self.rng.standard_normal())
+        return R.stride_mm * max(0.0, 1.0 - slip) * max(noise, 0.0)
+
+    # --- state ----------------------------------------------------------------------------
+    def ground_truth(self) -> dict:
+        return {
+            "robot": self.robot.as_list() if self.robot else None,
+            "manipulator": self.manipulator.as_list() if self.manipulator else None,
+            "obstacles": [
+                {"x": ob.x, "y": ob.y, "kind": ob.kind, "radius": ob.radius, "z_base": ob.z_base}
+                for ob in self.obstacles
+            ],
+            "flipped": self.flipped,
+            "sand_volume_mm3": self.sand.volume_mm3,
+            "sand_lost_mm3": self.sand.lost_mm3,
+        }
