@@ -274,6 +274,8 @@ class GrblClient:
         """Absolute move in machine mm; returns the status once motion has ended at the target."""
         self.check_limits(x, y)
         feed = feed_mm_min or self.config.feed_mm_min
+        if self.alarm is not None:
+            raise GantryAlarmError(self.device, self.port, self.alarm, f"ALARM:{self.alarm} pending; home or unlock first")
         here = self.status()
         if here.state == "Alarm" or self.alarm is not None:
             raise GantryAlarmError(self.device, self.port, self.alarm or 0, "in Alarm state; home or unlock first")
@@ -316,7 +318,7 @@ class GrblClient:
         except Exception as e:  # noqa: BLE001
             return [f"feed hold: {e}"]
         try:
-            t_end = self.clock.monotonic() + 1.0
+            t_end = self.clock.monotonic() + (0.0 if self.alarm is not None else 1.0)  # alarmed: already stopped
             while self.clock.monotonic() < t_end:
                 st = self.status(timeout=0.3)
                 if st.state in ("Hold:0",) or st.state == "Run":

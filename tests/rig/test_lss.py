@@ -1,0 +1,127 @@
+"""LSS bus: emulator bytes, driver framing and checks, faults; in-process and through a pty."""
+from __future__ import annotations
+
+import math
+
+import pytest
+import serial
+
+from diffusivegrain.rig.emulators import LSSBusEmulator, PtyBridge, in_process
+from diffusivegrain.rig.emulators.lss_bus import SAFE_MODE
+from diffusivegrain.rig.errors import DevicePortError, DeviceProtocolError, DeviceTimeoutError, ServoFaultError
+from diffusivegrain.rig.lss import LSSBus, LSSBusConfig, LSSStatus
+
+
+def _bus(emu, clock, **kw):
+    b = LSSBus(LSSBusConfig(timeout_s=0.05, **kw), transport=in_process(emu, timeout=0.05), clock=clock)
+    b.open()
+    return b
+
+
+def test_emulator_speaks_lss_bytes(clock):
+    emu = LSSBusEmulator((5,), clock=clock)
+    out = []
+    emu.emit = out.append
+    emu.receive(b"#5QV\r#5QMS\r#5Q\r#5WD1800\r#5QWD\r#254H\r#5Q\r#7QV\r")
+    assert out == [b"*5QV11200\r", b"*5QMSLSS-ST1\r", b"*5Q1\r", b"*5QWD1800\r", b"*5Q6\r"]
+    emu.receive(b"#5RESET\r#5Q\r")  # deaf for 1.25 s after RESET
+    assert len(out) == 5
+
+
+def test_queries_and_reply_checks(clock):
+    emu = LSSBusEmulator((1, 2), clock=clock)
+    bus = _bus(emu, clock)
+    assert bus.status(1) == LSSStatus.Limp
+    assert bus.voltage_v(1) == pytest.approx(11.2)
+    assert bus.temperature_c(2) == pytest.approx(30.1)
+    assert bus.model(1) == "LSS-ST1" and bus.firmware(1) == "368"
+    emu.noise = b"\x00\xff#"  # leading line noise is skipped up to '*'
+    assert bus.voltage_v(2) == pytest.approx(11.2)
+    emu.servos[2].reply_as = 3
+    with pytest.raises(DeviceProtocolError, match=r"LSS bus on inproc://.*servo 2 QV: reply from id 3"):
+        bus.voltage_v(2)
+    emu.servos[2].reply_as = None
+    emu.servos[1].garble = True
+    with pytest.raises(DeviceProtocolError, match="servo 1 QV: garbled reply"):
+        bus.voltage_v(1)
+    emu.servos[1].garble = False
+    emu.servos[1].silent = True
+    with pytest.raises(DeviceTimeoutError, match="servo 1 QT: no reply within 50 ms"):
+        bus.temperature_c(1)
+    assert bus.tx_log.count(b"#1QT\r") == 2  # one retry
+    with pytest.raises(ValueError):
+        bus.query(254, "QV")
+
+
+def test_reset_then_wait_for_startup(clock):
+    emu = LSSBusEmulator((4,), clock=clock)
+    bus = _bus(emu, clock)
+    bus.reset(4)
+    t0 = clock.monotonic()
+    assert bus.wait_ready(4) == LSSStatus.Limp
+    assert clock.monotonic() - t0 >= 1.2  # the servo ignored commands for ~1.25 s
+    emu.servos[4].silent = True
+    with pytest.raises(DeviceTimeoutError, match="servo 4 did not answer within 0.30 s of start-up"):
+        bus.wait_ready(4, timeout_s=0.3)
+
+
+def test_rotation_wheel_mode_pi_rad_s(clock):
+    emu = LSSBusEmulator((1, 2), clock=clock)
+    bus = _bus(emu, clock)
+    rep = bus.rotate({1: 1, 2: -1}, 2 * math.pi, math.pi)
+    assert rep.wheel_dds == {1: 1800, 2: -1800}  # pi rad/s = 180 deg/s = 1800 x 0.1 deg/s
+    assert emu.servos[1].commands[:2] == ["WD1800", "H"] and emu.servos[2].commands[:2] == ["WD-1800", "H"]
+    assert rep.duration_s == pytest.approx(2.0, abs=0.1)
+    assert rep.turned_deg(1) == pytest.approx(360, abs=15) and rep.turned_deg(2) == pytest.approx(-360, abs=15)
+    assert emu.servos[1].status == 6 and emu.servos[1].wheel_dds == 0  # holding
+
+
+def test_safe_mode_mid_rotation_halts_everything(clock):
+    emu = LSSBusEmulator((1, 2), clock=clock)
+    bus = _bus(emu, clock)
+    polls = []
+
+    def on_poll():
+        polls.append(1)
+        if len(polls) == 2:
+            emu.enter_safe_mode(2, reason=3)
+
+    with pytest.raises(ServoFaultError, match=r"servo 2 is in SafeMode \(temperature\)") as ei:
+        bus.rotate({1: 1, 2: -1}, 2 * math.pi, math.pi, on_poll=on_poll)
+    assert ei.value.servo_id == 2 and ei.value.reason == "temperature"
+    assert emu.servos[1].status == 6 and emu.servos[1].wheel_dds == 0  # the healthy leg was halted
+    assert emu.servos[2].status == SAFE_MODE
+    assert b"#254H\r" in emu.rx_log
+
+
+def test_safe_mode_before_rotation_refuses(clock):
+    emu = LSSBusEmulator((1,), clock=clock)
+    bus = _bus(emu, clock)
+    emu.enter_safe_mode(1, reason=1)
+    with pytest.raises(ServoFaultError, match="current limit"):
+        bus.rotate({1: 1}, math.pi, math.pi)
+    assert not any(c.startswith("WD") for c in emu.servos[1].commands)
+
+
+def test_missing_port():
+    bus = LSSBus(LSSBusConfig(port="/dev/ttyUSB-nonexistent-9"))
+    with pytest.raises(DevicePortError, match="LSS bus on /dev/ttyUSB-nonexistent-9: cannot open port"):
+        bus.open()
+
+
+def test_through_pty_with_real_serial(clock):
+    emu = LSSBusEmulator((3,), clock=clock)
+    with PtyBridge(emu) as br:
+        bus = LSSBus(LSSBusConfig(port=br.port), clock=clock)
+        bus.open()
+        assert isinstance(bus.ser, serial.Serial)
+        assert bus.query(3, "QV") == "11200"
+        h = bus.health(3)
+        assert h.ok and h.model == "LSS-ST1" and h.voltage_v == pytest.approx(11.2)
+        emu.servos[3].garble = True
+        with pytest.raises(DeviceProtocolError):
+            bus.status(3)
+        emu.servos[3].garble = False
+        assert bus.status(3) == LSSStatus.Limp  # input buffer was flushed after the garbage
+        bus.close()
+    assert emu.rx_log[0] == b"#3QV\r"
