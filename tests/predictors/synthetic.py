@@ -35,24 +35,26 @@ class SyntheticDataset(Dataset):
 
     def _make(self, rng, n: int, kind: str) -> dict:
         action = -np.ones((3, n, n), np.float32)
+        f = n / 32.0  # geometry scales with the image size
         if kind == "env":
             k = int(rng.integers(1, 4))
-            centres = [(rng.uniform(6, n - 6), rng.uniform(8, n - 4)) for _ in range(k)]
-            bx = rng.uniform(6, n - 6)
-            action[0, 2:6, int(bx) - 2:int(bx) + 2] = 1.0
-            action[2, 2:6, int(bx) - 2:int(bx) + 2] = 0.0
+            centres = [(rng.uniform(6 * f, n - 6 * f), rng.uniform(8 * f, n - 4 * f)) for _ in range(k)]
+            bx = rng.uniform(6 * f, n - 6 * f)
+            x0, x1, y1 = int(bx - 2 * f), int(bx + 2 * f), int(6 * f)
+            action[0, int(2 * f):y1, x0:x1] = 1.0
+            action[2, int(2 * f):y1, x0:x1] = 0.0
             j = int(np.argmin([abs(c[0] - bx) for c in centres]))
-            moved = [(c[0], c[1] - 3.0) if i == j else c for i, c in enumerate(centres)]
-            s0 = sum(_bump(n, n, cx, cy, 12.0, 1.5) for cx, cy in centres)
-            s1 = sum(_bump(n, n, cx, cy, 12.0, 1.5) for cx, cy in moved)
+            moved = [(c[0], c[1] - 3.0 * f) if i == j else c for i, c in enumerate(centres)]
+            s0 = sum(_bump(n, n, cx, cy, 12.0, 1.5 * f) for cx, cy in centres)
+            s1 = sum(_bump(n, n, cx, cy, 12.0, 1.5 * f) for cx, cy in moved)
             aid = 6 + int(rng.integers(0, 3))
         else:
             aid = int(rng.integers(0, 6))
-            cx, cy, phi = rng.uniform(10, n - 10), rng.uniform(10, n - 10), rng.uniform(-0.5, 0.5)
-            step = 4.0 if aid == 5 else 1.5
-            s0 = _bump(n, n, cx, cy, 25.0, 3.0, 1.5, phi)
-            s1 = _bump(n, n, cx + step * math.cos(phi), cy + step * math.sin(phi), 25.0, 3.0, 1.5, phi)
-            action[aid % 3, 0:3, 4 * aid:4 * aid + 3] = 1.0
+            cx, cy, phi = rng.uniform(10 * f, n - 10 * f), rng.uniform(10 * f, n - 10 * f), rng.uniform(-0.5, 0.5)
+            step = (4.0 if aid == 5 else 1.5) * f
+            s0 = _bump(n, n, cx, cy, 25.0, 3.0 * f, 1.5 * f, phi)
+            s1 = _bump(n, n, cx + step * math.cos(phi), cy + step * math.sin(phi), 25.0, 3.0 * f, 1.5 * f, phi)
+            action[aid % 3, 0:int(3 * f), int(4 * aid * f):int((4 * aid + 3) * f)] = 1.0
         st = torch.as_tensor(self.norm.state_to_norm(s0)[None], dtype=torch.float32)
         tg = torch.as_tensor(self.norm.delta_to_norm(s1 - s0)[None], dtype=torch.float32).clamp(-1, 1)
         return {"state": st, "action": torch.as_tensor(action), "target": tg, "action_id": torch.tensor(aid)}

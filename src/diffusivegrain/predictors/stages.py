@@ -155,7 +155,7 @@ def _vision_poses_fn() -> PosesFn | None:
     return poses_from_height
 
 
-def stage_main(kind: str, params_path: str = "params.yaml") -> dict[str, Any]:
+def stage_main(kind: str, params_path: str = "params.yaml", track: bool = True) -> dict[str, Any]:
     """Entry for pipeline/train_{env,robot}.py: params -> datasets -> run_stage.
 
     Reads ``section['data']`` (HDF5 from issue 4) through ``DepthActionDataset(path, split)``; the
@@ -179,7 +179,7 @@ def stage_main(kind: str, params_path: str = "params.yaml") -> dict[str, Any]:
     if poses_fn is None:
         print(f"{stage}: diffusivegrain.vision.poses_from_height not found; cm metrics skipped")
     final = run_stage(kind, section, params["size"], DepthActionDataset(path, split="train"),
-                      DepthActionDataset(path, split="val"), normalizer, file_hash(path), poses_fn, mm_per_px,
+                      DepthActionDataset(path, split="val"), normalizer, file_hash(path), poses_fn, mm_per_px, track=track,
                       params_to_log={stage: section, "size": params["size"]})
     print(json.dumps(final, indent=2, sort_keys=True))
     return final

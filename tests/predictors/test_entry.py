@@ -1,0 +1,46 @@
+"""pipeline/train_*.py through stage_main, with a stand-in for the issue-4 datasets module."""
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+from diffusivegrain.predictors import load_predictor
+from diffusivegrain.predictors.stages import stage_main
+
+from .synthetic import NORM, SyntheticDataset
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_entry_points_are_thin():
+    for k in ("env", "robot"):
+        src = (REPO / "pipeline" / f"train_{k}.py").read_text()
+        assert f'stage_main("{k}"' in src and len(src.splitlines()) < 20
+
+
+def test_stage_main_smoke(tmp_path, monkeypatch):
+    h5 = tmp_path / "robot.h5"
+    with h5py.File(h5, "w") as f:
+        for k, v in NORM.items():
+            f.attrs[k] = v
+    mod = types.ModuleType("diffusivegrain.datasets")
+    mod.DepthActionDataset = lambda path, split="train": SyntheticDataset(6 if split == "train" else 4, 32, "robot",
+                                                                          seed=0 if split == "train" else 1)
+    monkeypatch.setitem(sys.modules, "diffusivegrain.datasets", mod)
+    params = {
+        "size": "smoke",
+        "train_robot": {"data": str(h5), "out_dir": str(tmp_path / "models"),
+                        "unet": {"base_channels": 8, "channel_mults": [1, 2], "num_res_blocks": 1},
+                        "train": {"epochs": 1, "batch_size": 2, "lr": 1e-3}, "eval": {"n_figures": 0}},
+        "sizes": {"paper": {}, "default": {}, "smoke": {}},
+    }
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
+    final = stage_main("robot", str(tmp_path / "params.yaml"), track=False)
+    assert final["epoch"] == 1 and np.isfinite(final["train_loss"])
+    p = load_predictor(tmp_path / "models" / "model.pt", map_location="cpu")
+    assert p.normalizer.state_range_mm == tuple(NORM["state_range_mm"])
