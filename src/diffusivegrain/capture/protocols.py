@@ -94,9 +94,9 @@ def pre_spacing(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
             obstacles.append(ObstacleSpec(ref[0], ref[1] + 2 * radius + 10 * gap, radius_mm=radius))
         elif direction == "lateral":
             obstacles.append(ObstacleSpec(ref[0] - 2 * radius - 10 * gap, ref[1], radius_mm=radius))
-        setup = TrialSetup("manipulator", slope_deg, tuple(obstacles), 0.0, (hub[0] + 75.0, hub[1]),
+        setup = TrialSetup("manipulator", slope_deg, tuple(obstacles), 0.0, (hub[0] + 75.0, 2000.0),
                            _terrain_seed(seed, w, i), notes=f"{direction} gap {gap} cm")
-        specs.append(TrialSpec(w, i, seed, setup, (ActionCommand("left", (hub[0] + 75.0, hub[1]), 0.0),),
+        specs.append(TrialSpec(w, i, seed, setup, (ActionCommand("left", (hub[0] + 75.0, hub[1]), 0.0, park_after=True),),
                                {"direction": direction, "gap_cm": gap}))
     return specs
 

@@ -75,6 +75,7 @@ class ActionCommand:
     action: str
     gantry_xy_mm: tuple[float, float] | None = None
     orientation_deg: float | None = None
+    park_after: bool = False  # manipulator: move the gantry out of the camera's view afterwards
 
 
 @dataclass

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from .errors import (
     DeviceError, DeviceProtocolError, DeviceTimeoutError, GantryAlarmError, GantryCommandError, GantryLimitError,
 )
-from .transport import Clock, SerialLike, open_serial
+from .transport import Clock, SerialLike, open_serial, reopen
 
 
 @dataclass(frozen=True)
@@ -112,7 +112,7 @@ class GrblClient:
         """Open, wait for the banner (soft-reset once if none), read the version, home if configured."""
         if self.ser is not None:
             return
-        self.ser = self._given if self._given is not None else open_serial(
+        self.ser = reopen(self._given) if self._given is not None else open_serial(
             self.config.port, self.config.baud, 0.05, self.device)
         self.ser.timeout = 0.05
         self._stop.clear()

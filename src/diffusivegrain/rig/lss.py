@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 
 from .errors import DeviceError, DeviceProtocolError, DeviceTimeoutError, ServoFaultError
-from .transport import Clock, SerialLike, open_serial
+from .transport import Clock, SerialLike, open_serial, reopen
 
 BROADCAST_ID = 254
 
@@ -109,7 +109,7 @@ class LSSBus:
     def open(self) -> None:
         if self.ser is not None:
             return
-        self.ser = self._given if self._given is not None else open_serial(
+        self.ser = reopen(self._given) if self._given is not None else open_serial(
             self.config.port, self.config.baud, self.config.timeout_s, self.device)
         self.ser.timeout = self.config.timeout_s
         self.ser.reset_input_buffer()

@@ -138,3 +138,15 @@ class InProcessTransport:
         with self._cv:
             self.is_open = False
             self._cv.notify_all()
+
+    def open(self) -> None:
+        with self._cv:
+            self.is_open = True
+            self._buf.clear()
+
+
+def reopen(t):
+    """A given transport closed by an earlier session is opened again (pyserial and in-process alike)."""
+    if not getattr(t, "is_open", True):
+        t.open()
+    return t

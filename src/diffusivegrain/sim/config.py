@@ -58,7 +58,7 @@ class CameraConfig:
     height_above_sand_mm: float = 600.0
     baseline_mm: float = 50.0
     subpixel: float = 0.08  # stereo matching RMS error in pixels (noise ~ z^2)
-    wall_height_mm: float = 100.0
+    wall_height_mm: float = 50.0  # tank rim above the sand (20 cm deep tank, ~15 cm of sand)
     dropout: float = 0.002  # random invalid pixels
     fps: float = 15.0
 

@@ -19,6 +19,9 @@ from .obstacles import Obstacle
 from .world import BODY_LEG_OFFSETS, Pose, SimWorld
 
 
+PARK_Y_MM = 2000.0  # gantry park position, beyond the camera's view
+
+
 class SimRig(Rig):
     name = "sim"
     rig_type = "sim"
@@ -128,6 +131,9 @@ class SimRig(Rig):
                 if k in render_after:
                     result.frames.append(self.observe())
                 k += 1
+        if self.kind == "manipulator" and command.park_after:
+            w.manipulator.y = PARK_Y_MM
+            result.commanded["parked"] = True
         if self.kind == "robot" and not w.robot_in_tank():
             result.events.append("out_of_tank")
         result.events = sorted(set(result.events), key=result.events.index)

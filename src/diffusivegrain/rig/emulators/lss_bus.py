@@ -43,7 +43,8 @@ class ServoState:
     position_dd: float = 0.0  # 0.1 deg, not wrapped (virtual position)
     deaf_until: float = 0.0
     # fault injection
-    silent: bool = False  # never answers (disconnected / wrong id)
+    silent: bool = False  # ignores everything (disconnected / wrong id)
+    mute: bool = False  # acts on commands but never answers (broken reply line: read timeouts)
     garble: bool = False  # answers with line noise
     reply_as: int | None = None  # answers with another id
     commands: list[str] = field(default_factory=list)  # action commands received, e.g. "WD1800"
@@ -115,7 +116,7 @@ class LSSBusEmulator:
             if now < s.deaf_until or s.silent:
                 continue
             if word in _QUERIES:
-                if sid != BROADCAST:
+                if sid != BROADCAST and not s.mute:
                     self._query(s, word, value)
             elif word in _ACTIONS:
                 self._action(s, word, int(value) if value else None, now)

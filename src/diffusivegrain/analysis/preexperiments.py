@@ -1,0 +1,186 @@
+"""Paper Sec. 3 / Fig. 3 (right): obstacle interference vs spacing, robot state change per action.
+
+Every number here is read from the depth images through :mod:`diffusivegrain.vision`; simulator
+ground truth (when present) is only reported beside it as a check of the vision.
+"""
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from ..raw import RawTrial, iter_trials
+from ..vision import TankGrid, detect, height_map
+
+# Paper values shown beside ours (Sec. 3 text; per-action fore-aft from the authors' draft plot data).
+PAPER_FORE_AFT_RATIO = {0: 0.42, 2: 0.67}
+PAPER_ROBOT_FORE_AFT_CM = {"AF": 2.61, "RP": 0.62, "LP": 0.59, "FP": 0.26, "LFE": 0.16, "RFE": 0.15}
+ACTIONS = ("LFE", "RFE", "LP", "RP", "FP", "AF")
+
+
+def _states(trial: RawTrial, frame: int, grid: TankGrid):
+    return detect(height_map(trial.frame(frame), trial.calibration, grid), grid)
+
+
+def _match(before: list, after: list) -> dict[int, int]:
+    if not before or not after:
+        return {}
+    cost = np.array([[math.hypot(a[0] - b[0], a[1] - b[1]) for b in after] for a in before])
+    rows, cols = linear_sum_assignment(cost)
+    return dict(zip(rows.tolist(), cols.tolist()))
+
+
+@dataclass
+class SpacingResult:
+    direction: str
+    gap_cm: float | None
+    displacement_mm: float
+    gt_displacement_mm: float | None
+
+
+def spacing_displacements(raw_root: Path, grid: TankGrid, trial_ids: list[str] | None = None) -> list[SpacingResult]:
+    out = []
+    for tr in iter_trials(raw_root, "pre_spacing"):
+        if trial_ids is not None and tr.trial_id not in trial_ids:
+            continue
+        step = tr.steps[0]
+        ref_xy = tr.meta["setup"]["obstacles"][0]
+        b = _states(tr, step["frame_before"], grid).obstacles
+        a = _states(tr, step["frame_after"], grid).obstacles
+        if not b:
+            raise ValueError(f"{tr.path}: no obstacle found in frame {step['frame_before']}")
+        ref = int(np.argmin([math.hypot(x - ref_xy["x_mm"], y - ref_xy["y_mm"]) for x, y in b]))
+        m = _match(b, a)
+        if ref not in m:
+            raise ValueError(f"{tr.path}: reference obstacle not found after the action")
+        d = math.hypot(a[m[ref]][0] - b[ref][0], a[m[ref]][1] - b[ref][1])
+        gt = None
+        if tr.ground_truth:
+            g = {r["frame"]: r for r in tr.ground_truth}
+            o0, o1 = g[step["frame_before"]]["obstacles"][0], g[step["frame_after"]]["obstacles"][0]
+            gt = math.hypot(o1["x"] - o0["x"], o1["y"] - o0["y"])
+        labels = tr.meta.get("labels", {})
+        out.append(SpacingResult(labels.get("direction", "?"), labels.get("gap_cm"), d, gt))
+    return out
+
+
+def spacing_table(results: list[SpacingResult]) -> dict:
+    lone = [r.displacement_mm for r in results if r.direction == "lone"]
+    lone_gt = [r.gt_displacement_mm for r in results if r.direction == "lone" and r.gt_displacement_mm is not None]
+    if not lone:
+        raise ValueError("pre_spacing: no lone-obstacle trials to normalise by")
+    base, base_gt = float(np.mean(lone)), (float(np.mean(lone_gt)) if lone_gt else None)
+    table: dict = {"lone_displacement_mm": base, "lone_n": len(lone), "lone_displacement_gt_mm": base_gt,
+                   "directions": {}}
+    groups = defaultdict(list)
+    for r in results:
+        if r.direction != "lone":
+            groups[(r.direction, r.gap_cm)].append(r)
+    for (direction, gap), rs in sorted(groups.items()):
+        d = [r.displacement_mm for r in rs]
+        gts = [r.gt_displacement_mm for r in rs if r.gt_displacement_mm is not None]
+        table["directions"].setdefault(direction, {})[f"{gap:g}"] = {
+            "n": len(d), "displacement_mm": float(np.mean(d)), "std_mm": float(np.std(d)),
+            "ratio": float(np.mean(d) / base) if base > 0 else float("nan"),
+            "ratio_gt": float(np.mean(gts) / base_gt) if gts and base_gt else None,
+        }
+    return table
+
+
+def robot_state_changes(raw_root: Path, grid: TankGrid, trial_ids: list[str] | None = None) -> dict:
+    """Per action: fore-aft and lateral displacement (along / across the heading before the step)
+    and heading change, from the images."""
+    per = defaultdict(lambda: defaultdict(list))
+    for tr in iter_trials(raw_root, "pre_robot"):
+        if trial_ids is not None and tr.trial_id not in trial_ids:
+            continue
+        gt = {r["frame"]: r for r in tr.ground_truth}
+        for s in tr.steps:
+            p0 = _states(tr, s["frame_before"], grid).robot
+            p1 = _states(tr, s["frame_after"], grid).robot
+            if p0 is None or p1 is None:
+                raise ValueError(f"{tr.path}: robot not found in step {s['step']}")
+            for tag, (a, b) in {"img": (p0, p1), "gt": (gt.get(s["frame_before"], {}).get("robot"),
+                                                        gt.get(s["frame_after"], {}).get("robot"))}.items():
+                if a is None or b is None:
+                    continue
+                dx, dy = b[0] - a[0], b[1] - a[1]
+                c, sn = math.cos(a[2]), math.sin(a[2])
+                dphi = math.degrees(math.atan2(math.sin(b[2] - a[2]), math.cos(b[2] - a[2])))
+                per[s["action"]][f"fore_aft_mm_{tag}"].append(dx * c + dy * sn)
+                per[s["action"]][f"lateral_mm_{tag}"].append(dx * sn - dy * c)
+                per[s["action"]][f"dphi_deg_{tag}"].append(dphi)
+                per[s["action"]][f"dist_mm_{tag}"].append(math.hypot(dx, dy))
+    table = {}
+    for action in ACTIONS:
+        if action not in per:
+            continue
+        v = per[action]
+        row = {"n": len(v["fore_aft_mm_img"])}
+        for key in ("fore_aft_mm", "lateral_mm", "dphi_deg", "dist_mm"):
+            x = np.abs(v[f"{key}_img"])
+            row[key] = float(np.mean(x))
+            row[f"{key}_std"] = float(np.std(x))
+            if v.get(f"{key}_gt"):
+                row[f"{key}_gt"] = float(np.mean(np.abs(v[f"{key}_gt"])))
+        row["paper_fore_aft_mm"] = PAPER_ROBOT_FORE_AFT_CM[action] * 10
+        table[action] = row
+    return table
+
+
+def figure(spacing: dict, robot: dict, path: Path, simulated: bool = True) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    ax = axes[0]
+    for direction, style in (("fore_aft", "o-"), ("lateral", "s--")):
+        rows = spacing["directions"].get(direction, {})
+        if not rows:
+            continue
+        gaps = sorted(float(g) for g in rows)
+        ratio = [rows[f"{g:g}"]["ratio"] * 100 for g in gaps]
+        err = [rows[f"{g:g}"]["std_mm"] / spacing["lone_displacement_mm"] * 100 for g in gaps]
+        label = "fore-aft (along slope)" if direction == "fore_aft" else "lateral"
+        ax.errorbar(gaps, ratio, yerr=err, fmt=style, capsize=3, label=f"{label}, ours (sim)")
+    ax.axhline(100, color="r", ls=":", label="lone obstacle")
+    pg = sorted(PAPER_FORE_AFT_RATIO)
+    ax.plot(pg, [PAPER_FORE_AFT_RATIO[g] * 100 for g in pg], "k*", ms=12, label="paper, fore-aft (Sec. 3)")
+    ax.set_xlabel("gap to second obstacle (cm)")
+    ax.set_ylabel("reference obstacle displacement (% of lone)")
+    ax.set_title(f"Obstacle interference (lone: {spacing['lone_displacement_mm'] / 10:.2f} cm)")
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    acts = [a for a in ACTIONS if a in robot]
+    x = np.arange(len(acts))
+    w = 0.27
+    ax.bar(x - w, [robot[a]["fore_aft_mm"] / 10 for a in acts], w, yerr=[robot[a]["fore_aft_mm_std"] / 10 for a in acts],
+           label="|fore-aft| (cm)", capsize=2)
+    ax.bar(x, [robot[a]["lateral_mm"] / 10 for a in acts], w, yerr=[robot[a]["lateral_mm_std"] / 10 for a in acts],
+           label="|lateral| (cm)", capsize=2)
+    ax2 = ax.twinx()
+    ax2.bar(x + w, [robot[a]["dphi_deg"] for a in acts], w, color="tab:green",
+            yerr=[robot[a]["dphi_deg_std"] for a in acts], label="|heading| (deg)", capsize=2)
+    ax.plot(x - w, [PAPER_ROBOT_FORE_AFT_CM[a] for a in acts], "k*", ms=10, label="paper fore-aft (draft data)")
+    ax.set_xticks(x, acts)
+    ax.set_ylabel("displacement per action (cm)")
+    ax2.set_ylabel("heading change per action (deg)")
+    ax.set_title("Robot state change per action")
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper left")
+    if simulated:
+        fig.suptitle("Pre-experiments (paper Fig. 3, right) on SIMULATED data; paper values marked with stars",
+                     fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)

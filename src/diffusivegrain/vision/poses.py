@@ -1,0 +1,194 @@
+"""Obstacle centres, the robot's pose and pixel set, from a top-down tank height map.
+
+Shared by every stage that needs states from images (analysis, conversion, planner, evaluation):
+labels come from images, as they must on the real rig.
+
+Heights are split against a local sand level (a grey opening wider than any obstacle):
+- robot: the chassis rises >= ``robot_min_mm`` above the sand; its pixel set is everything raised
+  >= ``body_min_mm`` within ``robot_pad_mm`` of the chassis (legs included). The heading points from
+  the chassis centroid to the raised electronics block at its front.
+- manipulator: the same height classes, when the chassis-level body is a bar rather than a box;
+  its pixels are excluded like the robot's.
+- obstacles: raised ``obstacle_min_mm`` .. ``body_min_mm`` with a peak of at least
+  ``obstacle_peak_mm`` and flanks steeper than sand can rest (thrown sand piles are not);
+  touching obstacles are split by watershed on the height peaks.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from .grid import TankGrid
+
+
+@dataclass(frozen=True)
+class VisionConfig:
+    sand_window_mm: float = 90.0
+    body_seed_mm: float = 55.0  # above the groomed plane: only bodies (sand +-20 mm, rocks < 35 mm)
+    body_clearance_mm: float = 40.0
+    robot_min_width_mm: float = 80.0
+    obstacle_min_mm: float = 7.0
+    obstacle_peak_mm: float = 12.0
+    obstacle_min_area_mm2: float = 450.0
+    obstacle_split_mm: float = 22.0  # minimum distance between two obstacle peaks
+    body_min_mm: float = 32.0
+    robot_min_mm: float = 60.0
+    head_min_mm: float = 97.0
+    robot_pad_mm: float = 22.0
+    leg_reject_mm: float = 21.0  # opening that strips legs from the chassis before fitting it
+    max_obstacles: int = 5
+    flank_slope: float = 0.9  # tan 42 deg: steeper than sand can rest
+    flank_fraction: float = 0.08
+    body_rim_mm: float = 5.0
+    border_mm: float = 30.0  # strip along the walls hidden by the rim's parallax
+
+
+@dataclass
+class SceneState:
+    """States read from one image. Positions in tank mm; heading in rad from +x (atan2)."""
+
+    obstacles: list[tuple[float, float]] = field(default_factory=list)
+    robot: tuple[float, float, float] | None = None
+    robot_mask: np.ndarray | None = None  # the paper's p_t, (H, W) bool
+    body_mask: np.ndarray | None = None  # robot or manipulator pixels, (H, W) bool
+    sand_level: np.ndarray | None = None
+
+
+def _body_seeds(height: np.ndarray, cfg: VisionConfig, mm_per_px: float) -> np.ndarray:
+    """Pixels high enough above the groomed plane that only a robot or manipulator reaches them
+    (the wall strip is left out: the rim's parallax shows there)."""
+    seeds = (height >= cfg.body_seed_mm).astype(np.uint8)
+    b = int(round(cfg.border_mm / 2 / mm_per_px))
+    seeds[:b] = seeds[-b:] = 0
+    seeds[:, :b] = seeds[:, -b:] = 0
+    return seeds
+
+
+def sand_level(height: np.ndarray, grid: TankGrid, cfg: VisionConfig = VisionConfig(),
+               seeds: np.ndarray | None = None) -> np.ndarray:
+    """Local sand surface: bodies in-painted away, then a grey opening wider than any obstacle."""
+    mmpx = grid.mm_per_px
+    seeds = _body_seeds(height, cfg, mmpx) if seeds is None else seeds
+    z = height.astype(np.float32)
+    if seeds.any():
+        r = int(round(cfg.body_clearance_mm / mmpx))
+        hole = cv2.dilate(seeds, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+        small = cv2.resize(z, None, fx=0.25, fy=0.25, interpolation=cv2.INTER_AREA)
+        hole_s = cv2.resize(hole, (small.shape[1], small.shape[0]), interpolation=cv2.INTER_NEAREST)
+        filled = cv2.inpaint(small, hole_s, 3, cv2.INPAINT_TELEA)
+        filled = cv2.resize(filled, (z.shape[1], z.shape[0]), interpolation=cv2.INTER_LINEAR)
+        z = np.where(hole > 0, filled, z)
+    k = int(round(cfg.sand_window_mm / mmpx)) | 1
+    base = cv2.morphologyEx(z, cv2.MORPH_OPEN, np.ones((k, k), np.uint8))
+    return cv2.blur(base, (k // 2 | 1, k // 2 | 1))
+
+
+def detect(height: np.ndarray, grid: TankGrid, cfg: VisionConfig = VisionConfig()) -> SceneState:
+    """Read obstacle centres and the robot pose from a height map (mm)."""
+    mmpx = grid.mm_per_px
+    seeds = _body_seeds(height, cfg, mmpx)
+    base = sand_level(height, grid, cfg, seeds)
+    rel = height - base
+    state = SceneState(sand_level=base)
+    body_mask = np.zeros(height.shape, bool)
+    robot_mask = np.zeros(height.shape, bool)
+    if seeds.any():
+        pad = int(round(cfg.robot_pad_mm / mmpx))
+        kpad = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * pad + 1, 2 * pad + 1))
+        body_mask = (cv2.dilate(seeds, kpad) > 0) & (rel >= cfg.body_min_mm)
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(seeds, connectivity=8)
+        best = None
+        for i in range(1, n):
+            comp = (lab == i).astype(np.uint8)
+            (_, _), (w_, h_), _ = cv2.minAreaRect(cv2.findNonZero(comp))
+            short, area = min(w_, h_) * mmpx, stats[i, cv2.CC_STAT_AREA] * mmpx**2
+            if short >= cfg.robot_min_width_mm and (best is None or area > best[0]):  # not the bar
+                best = (area, i)
+        if best is not None:
+            chassis = lab == best[1]
+            grow = cv2.dilate(chassis.astype(np.uint8), kpad) > 0
+            robot_mask = grow & body_mask
+            state.robot = _robot_pose(chassis, rel, grid, cfg)
+    state.robot_mask = robot_mask
+    state.body_mask = body_mask
+    state.obstacles = _obstacles(rel, body_mask, grid, cfg)
+    return state
+
+
+def _robot_pose(chassis: np.ndarray, rel: np.ndarray, grid: TankGrid, cfg: VisionConfig):
+    """Centre and heading of the chassis rectangle; the raised front block picks which of the
+    rectangle's four axis directions is forward."""
+    k = max(int(round(cfg.leg_reject_mm / grid.mm_per_px)) | 1, 3)
+    comp = cv2.morphologyEx(chassis.astype(np.uint8), cv2.MORPH_OPEN, np.ones((k, k), np.uint8))
+    if not comp.any():
+        comp = chassis.astype(np.uint8)
+    cnts, _ = cv2.findContours(comp, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    (_, _), (w, h), ang = cv2.minAreaRect(max(cnts, key=cv2.contourArea))
+    ys, xs = np.nonzero(comp)
+    cx, cy = float(xs.mean()), float(ys.mean())
+    head = chassis & (rel >= cfg.head_min_mm)
+    if head.sum() >= 10:
+        hy, hx = np.nonzero(head)
+        fwd = np.array([hx.mean() - cx, hy.mean() - cy])
+    else:  # no front block visible: take the long side, sign unknown
+        fwd = np.array([math.cos(math.radians(ang)), math.sin(math.radians(ang))])
+        if w < h:
+            fwd = np.array([-fwd[1], fwd[0]])
+    cands = [np.array([math.cos(a), math.sin(a)]) for a in np.radians(ang + 90.0 * np.arange(4))]
+    ax = max(cands, key=lambda c: float(c @ fwd))
+    x_mm, y_mm = grid.to_mm(cx, cy)
+    phi = math.atan2(-ax[1], ax[0])  # image rows run down-slope
+    return float(x_mm), float(y_mm), phi
+
+
+def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: VisionConfig) -> list[tuple[float, float]]:
+    mmpx = grid.mm_per_px
+    # the interpolated rim around a body is not an obstacle
+    r = max(int(round(cfg.body_rim_mm / mmpx)), 1)
+    near_body = cv2.dilate(body_mask.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))) > 0
+    cand = (rel >= cfg.obstacle_min_mm) & ~near_body
+    b = int(round(cfg.border_mm / mmpx))
+    cand[:b] = cand[-b:] = False
+    cand[:, :b] = cand[:, -b:] = False
+    if not cand.any():
+        return []
+    cand_u8 = cand.astype(np.uint8)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(cand_u8, connectivity=8)
+    # Sand never rests steeper than its angle of maximum stability; obstacle flanks do.
+    sm = cv2.GaussianBlur(rel.astype(np.float32), (0, 0), 1.5)
+    gx = cv2.Sobel(sm, cv2.CV_32F, 1, 0, ksize=3) / (8 * mmpx)
+    gy = cv2.Sobel(sm, cv2.CV_32F, 0, 1, ksize=3) / (8 * mmpx)
+    steep = np.hypot(gx, gy) >= cfg.flank_slope
+    keep = np.zeros(n, bool)
+    for i in range(1, n):
+        if stats[i, cv2.CC_STAT_AREA] * mmpx**2 >= cfg.obstacle_min_area_mm2:
+            comp = lab == i
+            keep[i] = rel[comp].max() >= cfg.obstacle_peak_mm and steep[comp].mean() >= cfg.flank_fraction
+    mask = keep[lab]
+    if not mask.any():
+        return []
+    # markers: height peaks at least obstacle_split_mm apart
+    smooth = cv2.GaussianBlur(np.where(mask, rel, 0).astype(np.float32), (0, 0), 2.0 / mmpx)
+    r = max(int(round(cfg.obstacle_split_mm / 2 / mmpx)), 1)
+    dil = cv2.dilate(smooth, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    peaks = (smooth >= dil - 1e-4) & mask & (smooth >= cfg.obstacle_peak_mm * 0.8)
+    n_m, markers = cv2.connectedComponents(peaks.astype(np.uint8))
+    ws_in = cv2.cvtColor(cv2.normalize(-smooth, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8), cv2.COLOR_GRAY2BGR)
+    markers = markers.astype(np.int32)
+    markers[~mask] = n_m  # background marker
+    markers = cv2.watershed(ws_in, markers)
+    found = []
+    for m in range(1, n_m):
+        seg = (markers == m) & mask
+        area = seg.sum() * mmpx**2
+        if area < cfg.obstacle_min_area_mm2 * 0.5:
+            continue
+        ys, xs = np.nonzero(seg)
+        w = rel[ys, xs].astype(np.float64)
+        x_mm, y_mm = grid.to_mm(np.average(xs, weights=w), np.average(ys, weights=w))
+        found.append((float(area), float(x_mm), float(y_mm)))
+    found.sort(reverse=True)
+    return [(x, y) for _, x, y in found[: cfg.max_obstacles]]
