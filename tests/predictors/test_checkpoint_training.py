@@ -111,3 +111,18 @@ def test_keep_last_and_loss_falls(tmp_path, robot_ds):
     h = fit(tiny_robot(base=16), robot_ds, robot_ds, tmp_path, "h", _cfg(epochs=6, keep_last=2, lr=3e-3, batch_size=2))
     assert [p.name for p in sorted(tmp_path.glob("epoch_*.pt"))] == ["epoch_0005.pt", "epoch_0006.pt"]
     assert h[-1]["val_loss"] < h[0]["val_loss"] and "train_samples_per_s" in h[0]
+
+
+def test_torchrun_ddp_two_cpu_processes(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    worker = Path(__file__).with_name("ddp_worker.py")
+    r = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2", "--master_port=29517",
+                        str(worker), str(tmp_path)], capture_output=True, text=True, timeout=120,
+                       env={**__import__("os").environ, "OMP_NUM_THREADS": "1"})
+    assert r.returncode == 0, r.stderr[-2000:]
+    a, b = torch.load(tmp_path / "rank0.pt"), torch.load(tmp_path / "rank1.pt")
+    assert all(torch.equal(a[k], b[k]) for k in a)  # DDP keeps replicas in sync
+    assert (tmp_path / "model.pt").exists() and load_checkpoint(tmp_path / "model.pt")["epoch"] == 2

@@ -11,7 +11,6 @@ uninterrupted run would (bit-identical on CPU).
 """
 from __future__ import annotations
 
-import math
 import os
 import time
 from dataclasses import asdict, dataclass
