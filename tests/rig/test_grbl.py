@@ -99,9 +99,10 @@ def test_abort_during_move_feed_holds_then_resets(grbl, clock):
     err = []
     th = threading.Thread(target=lambda: err.append(pytest.raises(Exception, c.move_to, 500.0, 0.0)))
     th.start()
-    _wait(lambda: grbl.state == "Run")
+    _wait(lambda: grbl.state == "Run" and grbl.mpos[0] > 1.0)
     c.abort()
     th.join(2)
+    assert not th.is_alive() and err  # the pending move failed at once
     assert grbl.rx_realtime.count(b"!") == 1 and grbl.rx_realtime[-1] == b"\x18"
     assert c.alarm == 3  # reset while moving: must re-home
     assert 0 < grbl.mpos[0] < 500

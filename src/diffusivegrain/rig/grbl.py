@@ -90,6 +90,7 @@ class GrblClient:
         self._reader: threading.Thread | None = None
         self._stop = threading.Event()
         self._desync = ""
+        self._inflight = False
         self._wlock = threading.Lock()
 
     @property
@@ -226,12 +227,15 @@ class GrblClient:
             self._acks.get_nowait()
         n_msgs = len(self.messages)
         self.tx_lines.append(line)
-        self._write_rt(line.encode("ascii") + b"\n")
+        self._inflight = True
         try:
+            self._write_rt(line.encode("ascii") + b"\n")
             kind, val = self._acks.get(timeout=timeout)
         except queue.Empty:
             self._desync = f"{line!r} timed out"
             raise self._err(DeviceTimeoutError, f"no ok/error for {line!r} within {timeout:.1f} s") from None
+        finally:
+            self._inflight = False
         if kind == "ok":
             return self.messages[n_msgs:]
         if kind == "error":
@@ -306,7 +310,7 @@ class GrblClient:
         self._write_rt(b"\x18")
         ok = self._wait_banner(seq, timeout)
         self._desync = ""
-        while not self._acks.empty():
+        while not self._inflight and not self._acks.empty():  # a waiting sender takes its own failure
             self._acks.get_nowait()
         return ok
 
