@@ -11,8 +11,9 @@ sim:
   frames_per_action: 1        # frames recorded during each action; the last is the settled state
   sand:
     grid_mm: 5.0
-    angle_of_repose_deg: 26.0       # glass beads: flowing sand stops below this
-    angle_max_stability_deg: 30.0   # static sand fails above this (Daerr & Douady 1999 hysteresis)
+    angle_of_repose_deg: 24.0       # glass beads: flowing sand stops below this
+    angle_max_stability_deg: 28.0   # static sand fails above this (Daerr & Douady 1999 hysteresis)
+    obstacle_dam_fraction: 0.6
     flow_depth_mm: 5.0
     obstacle_friction_deg: 27.0
     groom_amplitude_mm: 1.5
@@ -21,7 +22,10 @@ sim:
     radius_mm: 30.0
     width_mm: 15.0
     hub_height_mm: 10.0
-    throw_distance_mm: 55.0
+    effective_length_mm: 120.0
+    plough_depth_mm: 8.0
+    passes: 2
+    throw_distance_mm: 25.0
     throw_spread_mm: 18.0
   robot:
     stride_mm: 14.0
@@ -46,7 +50,7 @@ capture:
       lone_trials: 7
       gaps_cm: [0, 2, 4, 6, 8]
       radius_mm: 25.0
-      leg_offset_mm: 45.0
+      leg_offset_mm: 65.0
     pre_robot:        # paper Sec. 3: 6 actions x 3 trials
       trials_per_action: 3
       steps: 3

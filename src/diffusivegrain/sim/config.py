@@ -7,9 +7,10 @@ from dataclasses import dataclass, field, fields
 @dataclass(frozen=True)
 class SandConfig:
     grid_mm: float = 5.0
-    angle_of_repose_deg: float = 26.0  # flowing sand stops below this slope
-    angle_max_stability_deg: float = 30.0  # static sand starts to flow above this slope
+    angle_of_repose_deg: float = 24.0  # flowing sand stops below this slope
+    angle_max_stability_deg: float = 28.0  # static sand starts to flow above this slope
     flow_depth_mm: float = 5.0  # thickness of the flowing surface layer (~15 grain diameters)
+    obstacle_dam_fraction: float = 0.6  # share of the flux into a rock's footprint that it stops
     relax: float = 0.4
     tol_mm: float = 0.01
     obstacle_friction_deg: float = 27.0  # rock/PLA on glass beads, mu ~ 0.5: slides on steeper support
@@ -22,7 +23,11 @@ class LegConfig:
     radius_mm: float = 30.0  # C-leg, 6.0 cm diameter
     width_mm: float = 15.0
     hub_height_mm: float = 10.0  # rotation centre above the sand
-    throw_distance_mm: float = 55.0  # sand flung backward, landing centre behind the hub
+    effective_length_mm: float = 120.0  # effective action region along the heading (paper Sec. 4.1)
+    plough_depth_mm: float = 8.0  # furrow depth behind the arc as the leg leaves the sand
+    passes: int = 2  # the rotating leg re-digs sand that slides back into its path during a sweep
+    pass_settle_chunks: int = 3
+    throw_distance_mm: float = 25.0  # sand flung beyond the end of the furrow
     throw_spread_mm: float = 18.0
 
 

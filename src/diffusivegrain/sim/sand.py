@@ -13,8 +13,8 @@ A groomed slope below ``theta_start`` therefore stays put, while a pit triggers 
 retrogresses up-slope until slopes fall below the angle of repose, and deposits down-slope.
 Transfers conserve volume exactly; the tank walls are closed.
 
-Cells under an obstacle (``owner >= 0``) receive no sand from outside that obstacle: rocks dam the
-flow. Sand leaving an obstacle's footprint carries the obstacle: each transfer of height ``q`` moves
+An obstacle stands in the flowing layer: of the sand flowing into its footprint from outside, the
+fraction ``dam_fraction`` is stopped and pushes the obstacle, the rest passes beneath. Sand leaving an obstacle's footprint carries the obstacle: each transfer of height ``q`` moves
 the surface layer of thickness ``flow_depth`` by ``q * dx / flow_depth`` along the transfer, and an
 obstacle moves with the mean surface displacement of its footprint, and sand dammed against
 an obstacle pushes it the same way.
@@ -33,8 +33,8 @@ _OFFS = np.array(
 
 @nb.njit(cache=True, nogil=True)
 def _relax(
-    h, flowing, owner, n_owner_cells, disp, tan_start, tan_stop, sin_phi, cos_phi, dx, flow_depth,
-    relax, max_iters, tol,
+    h, flowing, owner, n_owner_cells, width_cells, disp, tan_start, tan_stop, sin_phi, cos_phi, dx, flow_depth,
+    relax, max_iters, tol, dam,
 ):
     """Iterate the flow rule in place. Returns (iterations, volume moved in mm^3)."""
     ny, nx = h.shape
@@ -87,24 +87,24 @@ def _relax(
                     dE = -di * dx * sin_phi + (hc - h[ii, jj]) * cos_phi
                     H = dx * math.sqrt(dj * dj + (di * cos_phi) ** 2)
                     s = dE / H
-                    if s > b and on >= 0 and on != oc:
-                        # rocks dam the flow; the stopped sand pushes the rock
-                        q = relax * (s - b) * H / (2.0 * cos_phi)
-                        norm = math.sqrt(di * di + dj * dj)
-                        step = q * dx / flow_depth / n_owner_cells[on]
+                    if s <= b:
+                        continue
+                    q = relax * (s - b) * H / (2.0 * cos_phi)
+                    norm = math.sqrt(di * di + dj * dj)
+                    if on >= 0 and on != oc:
+                        # a rock stands in the flowing layer: it dams part of the flux, and the
+                        # dammed layer's momentum goes to the rock's cross-section (width in cells)
+                        step = dam * q * dx / flow_depth / width_cells[on]
                         disp[on, 0] += step * dj / norm
                         disp[on, 1] += step * di / norm
-                        continue
-                    if s > b:
-                        q = relax * (s - b) * H / (2.0 * cos_phi)
-                        dh[i, j] -= q
-                        dh[ii, jj] += q
-                        out += q
-                        if oc >= 0:
-                            norm = math.sqrt(di * di + dj * dj)
-                            step = q * dx / flow_depth / n_owner_cells[oc]
-                            disp[oc, 0] += step * dj / norm
-                            disp[oc, 1] += step * di / norm
+                        q *= 1.0 - dam
+                    dh[i, j] -= q
+                    dh[ii, jj] += q
+                    out += q
+                    if oc >= 0:
+                        step = q * dx / flow_depth / n_owner_cells[oc]
+                        disp[oc, 0] += step * dj / norm
+                        disp[oc, 1] += step * di / norm
                 if out > tol:
                     nxt[i, j] = 1
                     any_move = True
@@ -156,6 +156,7 @@ class SandBed:
         angle_of_repose_deg: float,
         angle_max_stability_deg: float,
         flow_depth_mm: float,
+        dam_fraction: float = 0.6,
         relax: float = 0.125,
         tol_mm: float = 1e-3,
         max_iters: int = 4000,
@@ -176,6 +177,7 @@ class SandBed:
         self.tan_stop = math.tan(math.radians(angle_of_repose_deg))
         self.tan_start = math.tan(math.radians(angle_max_stability_deg))
         self.flow_depth = float(flow_depth_mm)
+        self.dam_fraction = float(dam_fraction)
         self.relax_factor = float(relax)
         self.tol = float(tol_mm)
         self.max_iters = int(max_iters)
@@ -205,10 +207,11 @@ class SandBed:
             owner = np.full(self.h.shape, -1, dtype=np.int16)
             n_owner_cells = np.ones(1, dtype=np.float64)
         disp = np.zeros((max(len(n_owner_cells), 1), 2), dtype=np.float64)
+        cells = np.maximum(np.asarray(n_owner_cells, dtype=np.float64), 1.0)
         iters, moved = _relax(
-            self.h, self.flowing, owner, np.maximum(n_owner_cells, 1.0).astype(np.float64), disp,
+            self.h, self.flowing, owner, cells, np.maximum(2.0 * np.sqrt(cells / math.pi), 1.0), disp,
             self.tan_start, self.tan_stop, self.sin_phi, self.cos_phi, self.dx, self.flow_depth,
-            self.relax_factor, max_iters or self.max_iters, self.tol,
+            self.relax_factor, max_iters or self.max_iters, self.tol, self.dam_fraction,
         )
         return iters, moved, disp
 

@@ -52,7 +52,8 @@ class SimWorld:
         self.cfg = cfg
         self.rng = rng
         self.sand = SandBed(cfg.tank_mm, s.grid_mm, slope_deg, s.angle_of_repose_deg,
-                            s.angle_max_stability_deg, s.flow_depth_mm, s.relax, s.tol_mm)
+                            s.angle_max_stability_deg, s.flow_depth_mm, s.obstacle_dam_fraction,
+                            s.relax, s.tol_mm)
         self.obstacles: list[Obstacle] = []
         self.robot: Pose | None = None
         self.manipulator: Pose | None = None  # bar centre and heading of the leg pair
@@ -113,15 +114,20 @@ class SimWorld:
         h = self.sand.h[sl]
         in_strip = np.abs(T) <= L.width_mm / 2
         if s_range is not None:
-            in_strip &= (S >= s_range[0]) & (S < s_range[1])
+            in_strip &= (S >= s_range[0]) & (S < s_range[1]) | ((S < -L.radius_mm) & (s_range[0] <= -L.radius_mm + 1e-6))
         arc = np.where(np.abs(S) < L.radius_mm, hub_z - np.sqrt(np.clip(L.radius_mm**2 - S**2, 0, None)), np.inf)
+        # Leaving the sand, the leg ploughs a shallower furrow behind it: together with the arc, the
+        # effective action region (12.0 cm x 1.5 cm, paper Sec. 4.1).
+        plough_end = L.radius_mm - L.effective_length_mm
+        furrow = (S <= -L.radius_mm + dx) & (S >= plough_end)
+        arc = np.where(furrow, np.minimum(arc, hub_z - L.hub_height_mm - L.plough_depth_mm), arc)
         cut = np.where(in_strip, np.clip(h - arc, 0, None), 0.0)
         vol = float(cut.sum() * dx * dx)
         if vol <= 0:
             return 0.0
         h -= cut
         # Ballistic deposit behind the leg; sand landing outside the tank is lost.
-        w = np.exp(-0.5 * ((S + L.throw_distance_mm) / L.throw_spread_mm) ** 2) * np.exp(
+        w = np.exp(-0.5 * ((S - plough_end + L.throw_distance_mm) / L.throw_spread_mm) ** 2) * np.exp(
             -0.5 * (T / (L.width_mm / 2 + L.throw_spread_mm / 2)) ** 2
         )
         total_w = self._full_weight(L)
@@ -224,7 +230,11 @@ class SimWorld:
             for k in self.leg_hits(x, y, self.manipulator.phi):
                 rep.events.append(f"leg_obstacle_contact:{leg}:{k}")
                 self.push_obstacle(k, self.manipulator.phi, 0.25 * self.cfg.leg.radius_mm * self._arc_frac(s_range))
-            rep.excavated_mm3 += self.carve_leg(x, y, self.manipulator.phi, self.cfg.leg.hub_height_mm, s_range)
+        for p in range(self.cfg.leg.passes):
+            for leg, (x, y) in self.leg_positions(self.manipulator, legs, half, 0.0).items():
+                rep.excavated_mm3 += self.carve_leg(x, y, self.manipulator.phi, self.cfg.leg.hub_height_mm, s_range)
+            if p < self.cfg.leg.passes - 1:
+                self.settle(max_chunks=self.cfg.leg.pass_settle_chunks)
         rep.flow_iterations, rep.moved_mm3 = self.settle()
         return rep
 
@@ -264,9 +274,13 @@ class SimWorld:
         if self.flipped:
             return rep
         mid = self._moved(self.robot, 0.5 * du)
-        for leg, (x, y) in self.leg_positions(mid, legs, R.leg_x_mm, R.leg_y_mm).items():
-            hub = self.sand_height_at(x, y) + self.cfg.leg.hub_height_mm
-            rep.excavated_mm3 += self.carve_leg(x, y, mid.phi, hub, s_range)
+        legs_at = self.leg_positions(mid, legs, R.leg_x_mm, R.leg_y_mm)
+        hubs = {leg: self.sand_height_at(x, y) + self.cfg.leg.hub_height_mm for leg, (x, y) in legs_at.items()}
+        for p in range(self.cfg.leg.passes):
+            for leg, (x, y) in legs_at.items():
+                rep.excavated_mm3 += self.carve_leg(x, y, mid.phi, hubs[leg], s_range)
+            if p < self.cfg.leg.passes - 1:
+                self.settle(max_chunks=self.cfg.leg.pass_settle_chunks)
         self.robot = self._moved(self.robot, du)
         rep.flow_iterations, rep.moved_mm3 = self.settle()
         return rep
