@@ -36,9 +36,60 @@ sim:
     height: 480
     height_above_sand_mm: 600.0
 
-# Which rig the capture stage drives: sim | real
+# Which rig the capture stage drives: sim | real (the physical rig, configured below)
 rig:
   type: sim
+  real:
+    camera:
+      source: live              # live | file (play a .bag/.db3 recording instead)
+      serial: ""                # "" = the only connected camera
+      file: ""                  # source: file
+      loop: false
+      record_to: ""             # live: also record the session to this .db3
+      width: 848                # 848x480 or 1280x720
+      height: 480
+      fps: 30
+      color: false              # also stream colour, aligned to depth
+      warmup_frames: 30
+      frames_per_observation: 5
+      frame_timeout_ms: 1000
+      spatial: {magnitude: 2, smooth_alpha: 0.5, smooth_delta: 20}
+      temporal: {smooth_alpha: 0.4, smooth_delta: 20}
+      hole_filling: {mode: 1}
+    calibration:
+      height_above_sand_mm: 600.0   # camera centre above the groomed surface, along the tank normal
+      tank_size_mm: [600.0, 600.0]
+      offset_mm: [0.0, 0.0]
+      yaw_deg: 0.0
+      tank_from_camera: null        # or a measured 4x4 matrix (mm), overriding the three above
+    manipulator:                    # null when the gantry is detached (robot sessions)
+      gantry:
+        port: /dev/ttyACM0
+        baud: 115200
+        x_limits_mm: [0.0, 600.0]   # soft limits, machine mm
+        y_limits_mm: [0.0, 600.0]
+        feed_mm_min: 3000
+        home_on_connect: true
+      bus:
+        port: /dev/ttyUSB0          # LSS adapter board
+        baud: 115200
+      legs:
+        LF: {servo_id: 1, direction: 1}    # direction: wheel-speed sign that turns the leg backward
+        RF: {servo_id: 2, direction: -1}
+      tank_origin_in_machine_mm: [0.0, 0.0]
+      axis_signs: [1, 1]
+      park_xy_mm: [300.0, 560.0]
+    robot:                          # null when no quadruped is connected
+      bus: {port: /dev/ttyUSB1, baud: 115200}
+      legs:
+        LF: {servo_id: 1, direction: 1}
+        RF: {servo_id: 2, direction: -1}
+        LH: {servo_id: 3, direction: 1}
+        RH: {servo_id: 4, direction: -1}
+    leg_speed_rad_s: 3.141592653589793   # paper Sec. 2
+    settle_s: 0.5                  # after an action, before the settled frame
+    frames_during: 0               # depth frames grabbed while the legs turn
+    deadman: true                  # a guard process halts the legs if capture dies (kill -9)
 
 capture:
   seed: 0

@@ -1,0 +1,47 @@
+"""Stage preexperiments: paper Fig. 3 (right) from the pre-experiment trials' depth images."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from diffusivegrain.analysis.preexperiments import figure, robot_state_changes, spacing_displacements, spacing_table
+from diffusivegrain.config import load_params
+from diffusivegrain.raw import load_manifest
+from diffusivegrain.tracking import stage_run
+from diffusivegrain.utils.atomic import write_json_atomic
+from diffusivegrain.vision import TankGrid
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--params", default="params.yaml")
+    args = ap.parse_args(argv)
+    params = load_params(args.params)
+    cfg = params["preexperiments"]
+    raw = Path(params["capture"]["raw_dir"])
+    manifest = load_manifest(raw)
+    grid = TankGrid(int(cfg.get("analysis_px", 400)))
+    simulated = manifest["rig"]["type"] == "sim"
+    with stage_run("preexperiments", params["size"], {"preexperiments": cfg}) as mlf:
+        spacing = spacing_table(spacing_displacements(raw, grid, manifest["protocols"].get("pre_spacing")))
+        robot = robot_state_changes(raw, grid, manifest["protocols"].get("pre_robot"))
+        out = {"data": "simulated" if simulated else "real", "spacing": spacing, "robot": robot,
+               "paper": {"fore_aft_ratio": {"0": 0.42, "2": 0.67}}}
+        write_json_atomic(cfg["metrics"], out)
+        figure(spacing, robot, Path(cfg["figure"]), simulated=simulated)
+        for direction, rows in spacing["directions"].items():
+            for gap, row in rows.items():
+                mlf.log_metric(f"ratio.{direction}.{gap}cm", row["ratio"])
+        for action, row in robot.items():
+            mlf.log_metrics({f"robot.{action}.fore_aft_mm": row["fore_aft_mm"],
+                             f"robot.{action}.dphi_deg": row["dphi_deg"]})
+        mlf.log_artifact(cfg["figure"])
+        mlf.log_artifact(cfg["metrics"])
+    for direction, rows in spacing["directions"].items():
+        print(direction, " ".join(f"{g}cm:{r['ratio']:.2f}" for g, r in rows.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
