@@ -11,12 +11,12 @@ sim:
   frames_per_action: 1        # frames recorded during each action; the last is the settled state
   sand:
     grid_mm: 5.0
-    angle_of_repose_deg: 24.0       # glass beads: flowing sand stops below this
-    angle_max_stability_deg: 28.0   # static sand fails above this (Daerr & Douady 1999 hysteresis)
+    angle_of_repose_deg: 25.0       # glass beads: flowing sand stops below this
+    angle_max_stability_deg: 29.0   # static sand fails above this (Daerr & Douady 1999 hysteresis)
     obstacle_dam_fraction: 0.6
     flow_depth_mm: 5.0
     obstacle_friction_deg: 27.0
-    groom_amplitude_mm: 1.5
+    groom_amplitude_mm: 1.0
     groom_wavelength_mm: 60.0
   leg:
     radius_mm: 30.0

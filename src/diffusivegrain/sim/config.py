@@ -7,14 +7,14 @@ from dataclasses import dataclass, field, fields
 @dataclass(frozen=True)
 class SandConfig:
     grid_mm: float = 5.0
-    angle_of_repose_deg: float = 24.0  # flowing sand stops below this slope
-    angle_max_stability_deg: float = 28.0  # static sand starts to flow above this slope
+    angle_of_repose_deg: float = 25.0  # flowing sand stops below this slope
+    angle_max_stability_deg: float = 29.0  # static sand starts to flow above this slope
     flow_depth_mm: float = 5.0  # thickness of the flowing surface layer (~15 grain diameters)
     obstacle_dam_fraction: float = 0.6  # share of the flux into a rock's footprint that it stops
     relax: float = 0.4
     tol_mm: float = 0.01
     obstacle_friction_deg: float = 27.0  # rock/PLA on glass beads, mu ~ 0.5: slides on steeper support
-    groom_amplitude_mm: float = 1.5  # random perturbation of the groomed surface
+    groom_amplitude_mm: float = 1.0  # random perturbation of the groomed surface
     groom_wavelength_mm: float = 60.0
 
 

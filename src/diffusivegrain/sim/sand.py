@@ -111,7 +111,7 @@ def _relax(
                     moved_total += out
         for i in range(ny):
             active_rows[i] = 0
-        for i in range(i_lo, i_hi + 1):
+        for i in range(max(i_lo - 1, 0), min(i_hi + 2, ny)):  # neighbours of the band received sand
             for j in range(nx):
                 if dh[i, j] != 0.0:
                     h[i, j] += dh[i, j]

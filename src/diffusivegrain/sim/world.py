@@ -74,7 +74,10 @@ class SimWorld:
         self.sand.h[:] = field_ - field_.mean()
         self.sand.flowing[:] = 0
         self.sand.lost_mm3 = 0.0
-        self.sand.settle()
+        for _ in range(20):  # groomed = relaxed: no cell left steeper than it can rest
+            self.sand.settle()
+            if not self.sand.is_flowing():
+                break
 
     def place_obstacle(self, ob: Obstacle) -> None:
         self.obstacles.append(ob)
@@ -103,14 +106,13 @@ class SimWorld:
     ) -> float:
         """One leg-sand interaction: the C-leg sweeps backward and flings the sand behind it.
 
-        Cuts the sand under the leg's circular arc (radius R, hub at ``hub_z``) within the leg
-        width, and deposits the same volume behind the leg. ``s_range`` limits the cut to part of
+        Cuts the sand under the leg's circular arc (radius R, hub at ``hub_z``) and the furrow it
+        ploughs leaving the sand, within the leg width, and throws the same volume behind. ``s_range`` limits the cut to part of
         the arc (along-heading coordinates), for sub-steps of one sweep. Returns the volume (mm^3).
         """
         L = self.cfg.leg
         dx = self.sand.dx
-        reach = L.radius_mm + L.throw_distance_mm + 3 * L.throw_spread_mm
-        sl, S, T = self._local_frame(x, y, heading, reach)
+        sl, S, T = self._local_frame(x, y, heading, L.effective_length_mm + dx)
         h = self.sand.h[sl]
         in_strip = np.abs(T) <= L.width_mm / 2
         if s_range is not None:
@@ -126,20 +128,33 @@ class SimWorld:
         if vol <= 0:
             return 0.0
         h -= cut
-        # Ballistic deposit behind the leg; sand landing outside the tank is lost.
-        w = np.exp(-0.5 * ((S - plough_end + L.throw_distance_mm) / L.throw_spread_mm) ** 2) * np.exp(
-            -0.5 * (T / (L.width_mm / 2 + L.throw_spread_mm / 2)) ** 2
-        )
-        total_w = self._full_weight(L)
-        if w.sum() > 0:
-            h += w / total_w * (vol / (dx * dx))
-            self.sand.lost_mm3 += vol * max(0.0, 1.0 - float(w.sum()) / total_w)
+        self._deposit(x, y, heading, plough_end - L.throw_distance_mm, vol)
         return vol
 
-    def _full_weight(self, L) -> float:
-        """Sum of the throw kernel over an unbounded grid (so out-of-tank sand counts as lost)."""
+    def _deposit(self, x: float, y: float, heading: float, s_centre: float, vol: float) -> None:
+        """Ballistic landing of thrown sand around ``s_centre`` behind the leg; what lands outside
+        the tank is lost."""
+        L = self.cfg.leg
         dx = self.sand.dx
-        return (2 * math.pi) * (L.throw_spread_mm / dx) * ((L.width_mm / 2 + L.throw_spread_mm / 2) / dx)
+        sig_s, sig_t = L.throw_spread_mm, L.width_mm / 2 + L.throw_spread_mm / 2
+        cxm, cym = x + s_centre * math.cos(heading), y + s_centre * math.sin(heading)
+        reach = 3.5 * max(sig_s, sig_t)
+        j0, j1 = int(math.floor((cxm - reach) / dx)), int(math.ceil((cxm + reach) / dx))
+        i0, i1 = int(math.floor((cym - reach) / dx)), int(math.ceil((cym + reach) / dx))
+        X, Y = np.meshgrid((np.arange(j0, j1) + 0.5) * dx, (np.arange(i0, i1) + 0.5) * dx)
+        c, s_ = math.cos(heading), math.sin(heading)
+        S = (X - cxm) * c + (Y - cym) * s_
+        T = -(X - cxm) * s_ + (Y - cym) * c
+        w = np.exp(-0.5 * (S / sig_s) ** 2 - 0.5 * (T / sig_t) ** 2)
+        w /= w.sum()
+        a0, a1 = max(i0, 0), min(i1, self.sand.ny)
+        b0, b1 = max(j0, 0), min(j1, self.sand.nx)
+        landed = 0.0
+        if a1 > a0 and b1 > b0:
+            part = w[a0 - i0 : a1 - i0, b0 - j0 : b1 - j0]
+            self.sand.h[a0:a1, b0:b1] += part * (vol / (dx * dx))
+            landed = float(part.sum())
+        self.sand.lost_mm3 += vol * (1.0 - landed)
 
     # --- obstacles ------------------------------------------------------------------------
     def _update_obstacle_bases(self) -> None:

@@ -1,0 +1,85 @@
+"""The simulated rig through the Rig interface: determinism, magnitudes, robot action ordering."""
+import math
+
+import numpy as np
+import pytest
+
+from diffusivegrain.rig import ActionCommand, ObstacleSpec, TrialSetup
+from diffusivegrain.sim import SimConfig, SimRig
+
+
+@pytest.fixture(scope="module")
+def rig():
+    r = SimRig(SimConfig())
+    r.connect()
+    return r
+
+
+def run_manipulator(rig, seed, obstacles, hub=(300.0, 265.0), leg="left", steps=1):
+    rig.reset(TrialSetup("manipulator", 20.0, tuple(obstacles), 0.0, (hub[0] + 75, hub[1]), seed))
+    frames = [rig.observe().depth]
+    for _ in range(steps):
+        rig.execute(ActionCommand(leg, (hub[0] + 75, hub[1]), 0.0))
+        frames.append(rig.observe().depth)
+    return frames, rig.ground_truth()
+
+
+def test_same_seed_gives_the_same_frames(rig):
+    a, _ = run_manipulator(rig, 7, [ObstacleSpec(300, 330)], steps=2)
+    b, _ = run_manipulator(rig, 7, [ObstacleSpec(300, 330)], steps=2)
+    c, _ = run_manipulator(rig, 8, [ObstacleSpec(300, 330)], steps=2)
+    for x, y in zip(a, b):
+        assert x.tobytes() == y.tobytes()
+    assert a[-1].tobytes() != c[-1].tobytes()
+
+
+def test_depth_frames_look_like_a_d435(rig):
+    rig.reset(TrialSetup("robot", 20.0, (), 0.0, (300.0, 200.0), 1))
+    d = rig.observe().depth
+    cal = rig.calibration()
+    assert d.dtype == np.uint16 and d.shape == (cal.height, cal.width) == (480, 848)
+    centre = d[100:180, 480:600].astype(float)  # bare sand up-slope of the robot, ~600 mm away
+    assert 590 < np.median(centre[centre > 0]) < 610
+    assert 0.5 < centre[centre > 0].std() < 4.0  # stereo noise ~ z^2, 1 mm quantisation
+    row = d[311]
+    robot_cols = np.nonzero((row > 0) & (row < 540))[0]
+    left = robot_cols.min()
+    assert (row[left - 6 : left] == 0).any()  # stereo shadow beside the raised body
+
+
+def test_obstacle_near_the_leg_moves_centimetres(rig):
+    _, gt = run_manipulator(rig, 1, [ObstacleSpec(300, 315)])  # 5 cm up-slope of the hub, no contact
+    o = gt["obstacles"][0]
+    assert 20 < math.hypot(o["x"] - 300, o["y"] - 315) < 120
+
+
+def test_terrain_memory_same_pose_same_action_different_outcome(rig):
+    moves = []
+    for seed in (1, 2, 3):
+        _, gt = run_manipulator(rig, seed, [ObstacleSpec(300, 335)])
+        moves.append(300 + 35 - gt["obstacles"][0]["y"] - 300 + 300)
+    assert max(moves) - min(moves) > 1.0  # millimetres of spread from terrain alone
+
+
+def robot_change(rig, action, seed):
+    rig.reset(TrialSetup("robot", 20.0, (), 0.0, (300.0, 200.0), seed))
+    x0, y0, p0 = rig.world.robot.as_list()
+    rig.execute(ActionCommand(action))
+    x1, y1, p1 = rig.world.robot.as_list()
+    fwd = (x1 - x0) * math.cos(p0) + (y1 - y0) * math.sin(p0)
+    lat = (x1 - x0) * math.sin(p0) - (y1 - y0) * math.cos(p0)
+    return abs(fwd), abs(lat), abs(math.degrees(p1 - p0))
+
+
+def test_robot_state_change_follows_the_paper_ordering(rig):
+    actions = ("LFE", "RFE", "LP", "RP", "FP", "AF")
+    ch = {a: np.mean([robot_change(rig, a, s) for s in (1, 2, 3)], axis=0) for a in actions}
+    fwd = {a: ch[a][0] for a in actions}
+    yaw = {a: ch[a][2] for a in actions}
+    assert max(fwd, key=fwd.get) == "AF"
+    assert 10.0 <= fwd["AF"] <= 100.0  # 1-10 cm per action
+    assert sorted(yaw, key=yaw.get)[-2:] in (["LP", "RP"], ["RP", "LP"])
+    for a in ("FP", "LFE", "RFE"):
+        assert fwd[a] < 0.25 * fwd["AF"] and yaw[a] < 0.5 * min(yaw["LP"], yaw["RP"])
+    for a in ("LP", "RP"):
+        assert fwd[a] < 0.5 * fwd["AF"]

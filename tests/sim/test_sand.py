@@ -1,0 +1,73 @@
+"""Physical sanity of the height-field sand model."""
+import math
+
+import numpy as np
+import pytest
+
+from diffusivegrain.sim.config import SandConfig, SimConfig
+from diffusivegrain.sim.sand import SandBed
+from diffusivegrain.sim.world import SimWorld
+
+
+def world(slope, seed=0):
+    w = SimWorld(SimConfig(), slope, np.random.default_rng(seed))
+    w.groom()
+    return w
+
+
+@pytest.mark.parametrize("slope", [16.0, 20.0, 24.0])
+def test_idle_groomed_slope_stays_put(slope):
+    w = world(slope)
+    before = w.sand.h.copy()
+    for _ in range(20):  # idle: nothing excavates, the perturbed groomed surface must not creep
+        it, moved = w.sand.settle()
+        assert moved == 0.0
+    np.testing.assert_array_equal(w.sand.h, before)
+
+
+def test_volume_is_conserved_through_excavation_and_avalanche():
+    w = world(20.0)
+    from diffusivegrain.sim.obstacles import Obstacle
+
+    w.place_obstacle(Obstacle.make(300, 340, "hemisphere", 25, 0))
+    v0 = w.sand.volume_mm3
+    w.carve_leg(300, 270, math.pi / 2, 10.0)
+    w.settle()
+    assert w.sand.volume_mm3 + w.sand.lost_mm3 == pytest.approx(v0, abs=1e-3 * abs(w.sand.dx**2))
+
+
+def test_sand_thrown_out_of_the_tank_is_counted_as_lost():
+    w = world(20.0)
+    v0 = w.sand.volume_mm3
+    w.carve_leg(300, 40, math.pi / 2, 10.0)  # throws backward, past the down-slope wall
+    assert w.sand.lost_mm3 > 0
+    assert w.sand.volume_mm3 + w.sand.lost_mm3 == pytest.approx(v0, abs=1e-6)
+
+
+def disturbed_area(slope):
+    w = world(slope, seed=3)
+    h0 = w.sand.h.copy()
+    w.carve_leg(300, 250, math.pi / 2, 10.0)
+    w.settle()
+    up = w.sand.h - h0
+    rows = np.nonzero((np.abs(up) > 0.5).any(axis=1))[0]
+    return float((np.abs(up) > 0.5).sum()), float(rows.max() * w.sand.dx)
+
+
+def test_runout_grows_with_slope():
+    (a16, top16), (a20, top20), (a24, top24) = (disturbed_area(s) for s in (16.0, 20.0, 24.0))
+    assert a16 < a20 < a24
+    assert top16 <= top20 < top24  # the avalanche retrogresses further up-slope on steeper slopes
+
+
+def test_hysteresis_between_repose_and_max_stability():
+    cfg = SandConfig()
+    bed = SandBed((200, 200), 5.0, 0.0, cfg.angle_of_repose_deg, cfg.angle_max_stability_deg, 5.0)
+    y = (np.arange(bed.ny) + 0.5) * bed.dx
+    for angle, should_move in ((cfg.angle_of_repose_deg + 2, False), (cfg.angle_max_stability_deg + 4, True)):
+        bed.h[:] = np.tan(math.radians(angle)) * (200 - y)[:, None]  # a pile face at `angle`
+        bed.flowing[:] = 0
+        _, moved = bed.settle()
+        assert (moved > 0) == should_move, angle
+    steep = np.diff(bed.h[:, bed.nx // 2]) / bed.dx
+    assert math.degrees(math.atan(np.abs(steep).max())) < cfg.angle_max_stability_deg
