@@ -1,0 +1,105 @@
+"""Capture loop: atomic trials, resume, interruption, manifest."""
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from diffusivegrain.capture import build_plan, run_capture
+from diffusivegrain.raw import RawTrial, iter_trials, load_manifest
+from diffusivegrain.raw.format import INCOMPLETE_DIR
+from diffusivegrain.sim import SimConfig, SimRig
+
+
+def tiny_plan(seed=0):
+    capture = {
+        "seed": seed, "slope_deg": 20.0,
+        "protocols": {
+            "manipulator": {"both_legs_per_orientation": 1, "single_leg_per_orientation": 0, "steps": 2,
+                            "orientations_deg": [0, 15]},
+            "robot": {"af_per_orientation": 1, "other_per_orientation": 0, "steps": 2, "orientations_deg": [0]},
+        },
+    }
+    return build_plan(capture)
+
+
+@pytest.fixture()
+def rig():
+    r = SimRig(SimConfig())
+    r.connect()
+    return r
+
+
+def test_capture_writes_valid_trials_and_resumes(tmp_path, rig):
+    plan = tiny_plan()
+    s1 = run_capture(rig, plan, tmp_path, "smoke", progress=False)
+    assert len(s1.captured) == 3 and not s1.skipped
+    trials = list(iter_trials(tmp_path))
+    assert {t.trial_id for t in trials} == set(s1.captured)
+    for t in trials:
+        assert t.meta["rig"]["type"] == "sim"
+        assert len(t.steps) == 2 and t.frame(t.steps[-1]["frame_after"]).shape == (480, 848)
+    man = load_manifest(tmp_path)
+    assert sorted(sum(man["protocols"].values(), [])) == sorted(s1.captured)
+    s2 = run_capture(rig, plan, tmp_path, "smoke", progress=False)
+    assert not s2.captured and sorted(s2.skipped) == sorted(s1.captured)
+
+
+def test_an_interrupted_trial_is_kept_as_incomplete_and_rerun_resumes(tmp_path, rig):
+    plan = tiny_plan()
+    calls = {"n": 0}
+    real_execute = rig.execute
+
+    def flaky(cmd):
+        calls["n"] += 1
+        if calls["n"] == 3:  # first step of the second trial
+            raise KeyboardInterrupt
+        return real_execute(cmd)
+
+    rig.execute = flaky
+    with pytest.raises(KeyboardInterrupt):
+        run_capture(rig, plan, tmp_path, "smoke", progress=False)
+    rig.execute = real_execute
+    complete = list(iter_trials(tmp_path))
+    assert len(complete) == 1
+    kept = list((tmp_path / INCOMPLETE_DIR).iterdir())
+    assert len(kept) == 1 and (kept[0] / "frames" / "000000.png").exists()
+    assert "KeyboardInterrupt" in (kept[0] / "INCOMPLETE.txt").read_text()
+    assert not (tmp_path / "manifest.json").exists()
+    s = run_capture(rig, plan, tmp_path, "smoke", progress=False)
+    assert len(s.skipped) == 1 and len(s.captured) == 2
+    assert len(list(iter_trials(tmp_path))) == 3
+
+
+def test_kill_9_leaves_nothing_that_looks_complete(tmp_path):
+    script = textwrap.dedent(f"""
+        import os, signal
+        from diffusivegrain.capture import build_plan, run_capture
+        from diffusivegrain.sim import SimConfig, SimRig
+        plan = build_plan({{"seed": 0, "protocols": {{"robot": {{"af_per_orientation": 1,
+            "other_per_orientation": 0, "steps": 3, "orientations_deg": [0]}}}}}})
+        rig = SimRig(SimConfig()); rig.connect()
+        n = {{"k": 0}}
+        ex = rig.execute
+        def die(cmd):
+            n["k"] += 1
+            if n["k"] == 2:
+                os.kill(os.getpid(), signal.SIGKILL)
+            return ex(cmd)
+        rig.execute = die
+        run_capture(rig, plan, {str(tmp_path)!r}, "smoke", progress=False)
+    """)
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True)
+    assert p.returncode == -9
+    assert list(iter_trials(tmp_path)) == []
+    leftovers = [d.name for d in (tmp_path / "robot").iterdir()]
+    assert len(leftovers) == 1 and leftovers[0].startswith(".tmp-")
+    rig = SimRig(SimConfig())
+    rig.connect()
+    plan = build_plan({"seed": 0, "protocols": {"robot": {"af_per_orientation": 1, "other_per_orientation": 0,
+                                                         "steps": 3, "orientations_deg": [0]}}})
+    s = run_capture(rig, plan, tmp_path, "smoke", progress=False)
+    assert len(s.captured) == 1
+    assert len(list((tmp_path / INCOMPLETE_DIR).iterdir())) == 1  # the killed attempt, moved aside
