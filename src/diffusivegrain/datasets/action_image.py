@@ -1,0 +1,98 @@
+"""The paper's RGB action image A_t (Sec. 4.1).
+
+Each active leg's interaction path is drawn as a space-aligned gradient from blue (where the leg
+enters the sand, ``ahead_mm`` in front of its hub) to red (where it leaves, ``behind_mm`` behind
+it): ``effective_length_mm`` = 120 mm long, ``width_mm`` = 15 mm wide, on a black background.
+Edges are anti-aliased by pixel coverage, so a 15 mm path stays visible at 18.75 mm/px.
+Channel order is RGB; values are uint8 (0 = black, which the Dataset maps to -1).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..rig.actions import LEGS, MANIPULATOR_LEG_GROUPS, ROBOT_ACTIONS, legs_for
+from ..vision.grid import TankGrid
+
+# Action ids shared with the predictors: robot 0..5, manipulator leg groups 6..8.
+ACTION_IDS: dict[str, int] = {**{a: i for i, a in enumerate(ROBOT_ACTIONS)},
+                              **{g: 6 + i for i, g in enumerate(MANIPULATOR_LEG_GROUPS)}}
+
+ROBOT_LEG_OFFSETS_MM = {"LF": (-67.5, 60.0), "RF": (67.5, 60.0), "LH": (-67.5, -60.0), "RH": (67.5, -60.0)}
+MANIPULATOR_LEG_OFFSETS_MM = {"LF": (-75.0, 0.0), "RF": (75.0, 0.0)}
+
+
+@dataclass(frozen=True)
+class ActionImageSpec:
+    effective_length_mm: float = 120.0
+    width_mm: float = 15.0
+    ahead_mm: float = 30.0  # the path starts this far ahead of the hub (leg radius)
+
+    def to_dict(self) -> dict:
+        return {"effective_length_mm": self.effective_length_mm, "width_mm": self.width_mm,
+                "ahead_mm": self.ahead_mm, "colour": "blue (entry, ahead of hub) -> red (exit, behind)",
+                "channels": "RGB", "background": "black"}
+
+
+def leg_hubs(kind: str, pose: tuple[float, float, float], action: str) -> list[tuple[float, float]]:
+    """Tank-frame hub positions (mm) of the legs an action drives.
+
+    ``pose`` is the robot's (x, y, phi) or the manipulator bar's centre and heading; body frame is
+    x right, y forward, heading phi from +x (as in ``sim.world.Pose``).
+    """
+    x, y, phi = pose
+    fx, fy = math.cos(phi), math.sin(phi)
+    rx, ry = fy, -fx
+    offsets = ROBOT_LEG_OFFSETS_MM if kind == "robot" else MANIPULATOR_LEG_OFFSETS_MM
+    out = []
+    for leg in legs_for(action):
+        if leg not in offsets:
+            raise ValueError(f"leg {leg!r} of action {action!r} has no {kind} offset (legs: {LEGS})")
+        bx, by = offsets[leg]
+        out.append((x + bx * rx + by * fx, y + bx * ry + by * fy))
+    return out
+
+
+def render_action(grid: TankGrid, hubs: list[tuple[float, float]], heading: float,
+                  spec: ActionImageSpec = ActionImageSpec()) -> np.ndarray:
+    """(3, H, W) uint8 RGB action image for legs at ``hubs`` sweeping along ``heading``."""
+    h, w = grid.shape
+    mmpx = grid.mm_per_px
+    out = np.zeros((3, h, w), np.float32)
+    c, s = math.cos(heading), math.sin(heading)
+    L, half, ahead = spec.effective_length_mm, spec.width_mm / 2, spec.ahead_mm
+    reach = L + spec.width_mm + 2 * mmpx
+    for hx, hy in hubs:
+        # pixel box around the path
+        c0, r0 = grid.to_px(hx - reach, hy + reach)
+        c1, r1 = grid.to_px(hx + reach, hy - reach)
+        j0, j1 = max(int(math.floor(c0)), 0), min(int(math.ceil(c1)) + 1, w)
+        i0, i1 = max(int(math.floor(r0)), 0), min(int(math.ceil(r1)) + 1, h)
+        if j0 >= j1 or i0 >= i1:
+            continue
+        X = ((np.arange(j0, j1) + 0.5) * mmpx)[None, :].astype(np.float32)
+        Y = (grid.tank_mm[1] - (np.arange(i0, i1) + 0.5) * mmpx)[:, None].astype(np.float32)
+        S = (X - hx) * c + (Y - hy) * s  # along heading, + ahead
+        T = -(X - hx) * s + (Y - hy) * c
+        # coverage of a pixel by the strip |T| <= half, ahead - L <= S <= ahead (box-filter approximation)
+        cov_t = np.clip(0.5 + (half - np.abs(T)) / mmpx, 0.0, 1.0)
+        cov_t = np.minimum(cov_t, spec.width_mm / mmpx)  # thinner than a pixel: partial coverage
+        cov_s = np.clip(0.5 + np.minimum(ahead - S, S - (ahead - L)) / mmpx, 0.0, 1.0)
+        a = cov_t * cov_s
+        f = np.clip((ahead - S) / L, 0.0, 1.0)  # 0 at entry (blue) .. 1 at exit (red)
+        sub = out[:, i0:i1, j0:j1]
+        np.maximum(sub[0], a * f, out=sub[0])
+        np.maximum(sub[2], a * (1.0 - f), out=sub[2])
+    return np.rint(out * 255.0).astype(np.uint8)
+
+
+def action_image(grid: TankGrid, kind: str, pose: tuple[float, float, float] | None, action: str,
+                 spec: ActionImageSpec = ActionImageSpec()) -> np.ndarray:
+    """A_t for a robot action at the robot's pose, or a manipulator leg group at the bar's pose.
+    No pose (robot not visible): an all-black image."""
+    if pose is None:
+        h, w = grid.shape
+        return np.zeros((3, h, w), np.uint8)
+    return render_action(grid, leg_hubs(kind, pose, action), pose[2], spec)

@@ -1,0 +1,349 @@
+"""Stage convert: raw trials -> one HDF5 file per dataset (manipulator, robot, experiment).
+
+Per frame: decode and verify the PNG, rectify the tank ROI to a top-down height map (mm), read
+poses with :mod:`diffusivegrain.vision` on a fixed vision grid (``vision_px``, independent of the
+output resolution), and resample to the output resolution. Per sample (an action, or each
+consecutive frame pair of an action): the RGB action image and metadata. Splits are by trial.
+Simulator ground truth is only compared against, never stored as a label.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import multiprocessing as mp
+import time
+import zlib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import cv2
+import numpy as np
+
+from ..raw import RawFormatError, RawTrial, load_manifest
+from ..raw.format import CALIBRATION_FILE, FRAMES_FILE, STEPS_FILE, TRIAL_FILE
+from ..vision import TankGrid, VisionConfig, detect, height_map
+from ..vision.evaluate import PoseErrors
+from .action_image import ACTION_IDS, ActionImageSpec, action_image
+from .h5io import MAX_OBSTACLES, SCHEMA_VERSION, H5Writer
+
+DATASETS = ("manipulator", "robot", "experiment")
+KIND = {"manipulator": "manipulator", "robot": "robot", "experiment": "robot"}
+
+
+class ConvertError(RuntimeError):
+    """A trial cannot be converted; the message names the trial and the file."""
+
+
+@dataclass(frozen=True)
+class ConvertConfig:
+    resolution: int = 96
+    vision_px: int = 200  # grid the poses are read on (3 mm/px), whatever the output resolution
+    pairs: str = "action"  # action: (before, after) per step | consecutive: every frame pair within an action
+    state_range_mm: tuple[float, float] = (-40.0, 120.0)  # pits ~ -30, groomed 0, robot top ~110
+    delta_range_mm: tuple[float, float] = (-120.0, 120.0)  # a body leaving / arriving at a pixel
+    splits: dict = field(default_factory=lambda: {"manipulator": [0.8, 0.1, 0.1], "robot": [0.8, 0.1, 0.1],
+                                                  "experiment": [0.0, 0.0, 1.0]})
+    split_seed: int = 0
+    compression: str | None = "lzf"  # none | lzf | gzipN (chosen by benchmarks/bench_convert.py)
+    workers: int = 2
+    skip_bad: bool = False
+
+    @classmethod
+    def from_params(cls, p: dict) -> "ConvertConfig":
+        known = {f for f in cls.__dataclass_fields__}
+        unknown = set(p) - known - {"raw_dir", "out_dir", "datasets", "report"}
+        if unknown:
+            raise ValueError(f"params: unknown key(s) in convert: {sorted(unknown)}")
+        kw = {k: v for k, v in p.items() if k in known}
+        for k in ("state_range_mm", "delta_range_mm"):
+            if k in kw:
+                kw[k] = tuple(float(x) for x in kw[k])
+        if kw.get("compression") in ("none", "None"):
+            kw["compression"] = None
+        cfg = cls(**kw)
+        if cfg.pairs not in ("action", "consecutive"):
+            raise ValueError(f"params: convert.pairs must be 'action' or 'consecutive', got {cfg.pairs!r}")
+        return cfg
+
+
+# --- one trial (runs in a worker) ------------------------------------------------------------
+
+def _trial_checksum(path: Path) -> str:
+    h = hashlib.sha256()
+    for name in (TRIAL_FILE, CALIBRATION_FILE, FRAMES_FILE, STEPS_FILE):
+        h.update((path / name).read_bytes())
+    return h.hexdigest()
+
+
+def _frame_pairs(trial: RawTrial, pairs: str) -> list[tuple[int, int, int, int]]:
+    """(step index in steps.jsonl, sub-pair, frame t, frame t+1)."""
+    out = []
+    for k, s in enumerate(trial.steps):
+        chain = [s["frame_before"], *(s.get("frames_during") or []), s["frame_after"]] if pairs == "consecutive" \
+            else [s["frame_before"], s["frame_after"]]
+        for j, (a, b) in enumerate(zip(chain[:-1], chain[1:])):
+            out.append((k, j, int(a), int(b)))
+    return out
+
+
+def _resample(img: np.ndarray, shape: tuple[int, int], nearest: bool = False) -> np.ndarray:
+    if img.shape == shape:
+        return img
+    interp = cv2.INTER_NEAREST if nearest else cv2.INTER_AREA if shape[0] < img.shape[0] else cv2.INTER_LINEAR
+    return cv2.resize(img, (shape[1], shape[0]), interpolation=interp)
+
+
+def process_trial(path: Path, dataset: str, cfg: ConvertConfig, with_gt: bool = True) -> dict[str, Any]:
+    """Everything one trial contributes. Raises ConvertError naming the trial and file."""
+    tid = path.name
+    try:
+        trial = RawTrial(path)
+        if trial.meta.get("kind") != KIND[dataset]:
+            raise RawFormatError(f"{path / TRIAL_FILE}: kind {trial.meta.get('kind')!r}, dataset {dataset} "
+                                 f"needs {KIND[dataset]!r}")
+        pairs = _frame_pairs(trial, cfg.pairs)
+        if not pairs:
+            raise RawFormatError(f"{path / STEPS_FILE}: no steps, the trial is incomplete")
+        used = sorted({f for _, _, a, b in pairs for f in (a, b)})
+        out_grid, vis_grid = TankGrid(cfg.resolution, trial.calibration.tank_size_mm), \
+            TankGrid(cfg.vision_px, trial.calibration.tank_size_mm)
+        big = out_grid if cfg.resolution >= cfg.vision_px else vis_grid
+        gt = {r["frame"]: r for r in trial.ground_truth} if with_gt else {}
+        errors = PoseErrors()
+        n = len(used)
+        H, W = out_grid.shape
+        fr = {"height_mm": np.empty((n, H, W), np.float32), "robot_mask": np.empty((n, H, W), np.uint8),
+              "robot": np.full((n, 3), np.nan, np.float32),
+              "obstacles": np.full((n, MAX_OBSTACLES, 2), np.nan, np.float32),
+              "n_obstacles": np.zeros(n, np.int8), "raw_index": np.asarray(used, np.int32),
+              "sha256": np.array([trial.frames[i]["sha256"].encode() for i in used], "S64")}
+        row = {}
+        timing = {"decode": 0.0, "rectify": 0.0, "detect": 0.0}
+        for r, i in enumerate(used):
+            p = trial.frame_path(i)
+            t0 = time.perf_counter()
+            depth = trial.frame(i)
+            t1 = time.perf_counter()
+            if not depth.any():
+                raise RawFormatError(f"{p}: depth is all zero (no valid pixel)")
+            hb = height_map(depth, trial.calibration, big)
+            if not np.isfinite(hb).all():
+                raise RawFormatError(f"{p}: depth gives NaN/inf heights")
+            if np.count_nonzero(depth) < 0.05 * depth.size:
+                raise RawFormatError(f"{p}: depth is almost all invalid ({np.count_nonzero(depth)} valid pixels)")
+            hv = _resample(hb, vis_grid.shape)
+            t2 = time.perf_counter()
+            st = detect(hv, vis_grid)
+            t3 = time.perf_counter()
+            timing["decode"] += t1 - t0
+            timing["rectify"] += t2 - t1
+            timing["detect"] += t3 - t2
+            fr["height_mm"][r] = _resample(hb, (H, W))
+            fr["robot_mask"][r] = _resample(st.robot_mask.astype(np.uint8), (H, W), nearest=True)
+            if st.robot is not None:
+                fr["robot"][r] = st.robot
+            k = min(len(st.obstacles), MAX_OBSTACLES)
+            fr["n_obstacles"][r] = k
+            if k:
+                fr["obstacles"][r, :k] = st.obstacles[:k]
+            if i in gt:
+                errors.add(st, gt[i], f"{tid}:{i}", trial.calibration.tank_size_mm)
+            row[i] = (r, st)
+        kind = KIND[dataset]
+        slope = float(trial.meta.get("slope_deg", trial.calibration.slope_deg))
+        setup_orient = float((trial.meta.get("labels") or {}).get("orientation_deg",
+                                                                  (trial.meta.get("setup") or {}).get("orientation_deg", 0.0)))
+        m = len(pairs)
+        sm = {"state_frame": np.empty(m, np.int64), "next_frame": np.empty(m, np.int64),
+              "action": np.empty((m, 3, H, W), np.uint8), "action_id": np.empty(m, np.int64),
+              "action_pose": np.full((m, 3), np.nan, np.float32), "step": np.empty(m, np.int32),
+              "sub": np.empty(m, np.int32), "slope_deg": np.full(m, slope, np.float32),
+              "orientation_deg": np.empty(m, np.float32)}
+        for q, (k, j, a, b) in enumerate(pairs):
+            s = trial.steps[k]
+            name = s["action"]
+            if name not in ACTION_IDS:
+                raise RawFormatError(f"{path / STEPS_FILE}: step {s['step']} action {name!r} unknown")
+            if kind == "manipulator":
+                if s.get("gantry_xy_mm") is None:
+                    raise RawFormatError(f"{path / STEPS_FILE}: step {s['step']} has no gantry_xy_mm")
+                orient = float(s.get("orientation_deg") if s.get("orientation_deg") is not None else setup_orient)
+                pose = (float(s["gantry_xy_mm"][0]), float(s["gantry_xy_mm"][1]), math.pi / 2 + math.radians(orient))
+            else:
+                orient = setup_orient
+                pose = row[a][1].robot  # image-derived robot pose at I_t
+            sm["state_frame"][q], sm["next_frame"][q] = row[a][0], row[b][0]
+            sm["action"][q] = action_image(out_grid, kind, pose, name)
+            sm["action_id"][q] = ACTION_IDS[name]
+            if pose is not None:
+                sm["action_pose"][q] = pose
+            sm["step"][q], sm["sub"][q], sm["orientation_deg"][q] = int(s["step"]), j, orient
+        return {"trial_id": trial.trial_id, "protocol": trial.protocol, "sha256": _trial_checksum(path),
+                "frames": fr, "samples": sm, "errors": errors, "timing": timing}
+    except RawFormatError as e:
+        raise ConvertError(f"trial {tid}: {e}") from None
+    except (OSError, ValueError, KeyError) as e:
+        raise ConvertError(f"trial {tid} ({path}): {type(e).__name__}: {e}") from None
+
+
+def _worker(job):
+    path, dataset, cfg = job
+    try:
+        return process_trial(path, dataset, cfg)
+    except ConvertError as e:
+        return e
+
+
+# --- splits ----------------------------------------------------------------------------------
+
+def split_trials(trial_ids: list[str], fractions: Iterable[float], seed: int, salt: str) -> dict[str, str]:
+    """Trial id -> train | val | test. Deterministic, depends only on the sorted id list."""
+    f = np.asarray(list(fractions), float)
+    if f.shape != (3,) or (f < 0).any() or f.sum() <= 0:
+        raise ValueError(f"params: convert.splits.{salt} must be three non-negative fractions, got {list(f)}")
+    f = f / f.sum()
+    ids = sorted(trial_ids)
+    n = len(ids)
+    rng = np.random.default_rng([seed, zlib.crc32(salt.encode())])
+    perm = rng.permutation(n)
+    n_val, n_test = int(round(f[1] * n)), int(round(f[2] * n))
+    if n >= 3:  # every requested split gets at least one trial, train keeps one
+        n_val = max(n_val, int(f[1] > 0))
+        n_test = max(n_test, int(f[2] > 0))
+        if f[0] > 0:
+            while n_val + n_test > n - 1:
+                if n_val >= n_test and n_val > 0:
+                    n_val -= 1
+                else:
+                    n_test -= 1
+    out = {}
+    for r, p in enumerate(perm):
+        out[ids[p]] = "test" if r < n_test else "val" if r < n_test + n_val else "train"
+    return out
+
+
+# --- a whole dataset -------------------------------------------------------------------------
+
+@dataclass
+class ConvertResult:
+    dataset: str
+    path: Path
+    n_trials: int = 0
+    n_frames: int = 0
+    n_samples: int = 0
+    split_samples: dict = field(default_factory=dict)
+    split_trials: dict = field(default_factory=dict)
+    skipped: list = field(default_factory=list)
+    errors: PoseErrors = field(default_factory=PoseErrors)
+    seconds: float = 0.0
+    timing: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        return {"dataset": self.dataset, "path": str(self.path), "n_trials": self.n_trials,
+                "n_frames": self.n_frames, "n_samples": self.n_samples, "split_samples": self.split_samples,
+                "split_trials": self.split_trials, "skipped": self.skipped, "seconds": round(self.seconds, 3),
+                "frames_per_s": round(self.n_frames / self.seconds, 2) if self.seconds else None,
+                "pose_errors": self.errors.summary(), "timing_s": {k: round(v, 3) for k, v in self.timing.items()}}
+
+
+def trial_paths(raw_root: Path, dataset: str) -> list[tuple[str, Path]]:
+    """The manifest's trials of one protocol (raw/ may hold trials of other sizes)."""
+    try:
+        manifest = load_manifest(raw_root)
+    except RawFormatError as e:
+        raise ConvertError(f"{e} (run the capture stage first)") from None
+    ids = (manifest.get("protocols") or {}).get(dataset)
+    if ids is None:
+        raise ConvertError(f"{raw_root / 'manifest.json'}: no protocol {dataset!r} in the capture plan")
+    return [(tid, raw_root / dataset / tid) for tid in sorted(ids)]
+
+
+def convert_dataset(raw_root: str | Path, out_path: str | Path, dataset: str, cfg: ConvertConfig,
+                    size: str = "", pool=None) -> ConvertResult:
+    """Convert one dataset. Any bad trial raises ConvertError (nothing is written) unless
+    ``cfg.skip_bad``, which records it in ``result.skipped`` and goes on."""
+    if dataset not in DATASETS:
+        raise ValueError(f"dataset must be one of {DATASETS}, got {dataset!r}")
+    raw_root, out_path = Path(raw_root), Path(out_path)
+    t0 = time.perf_counter()
+    entries = trial_paths(raw_root, dataset)
+    split_of = split_trials([t for t, _ in entries], cfg.splits.get(dataset, [0.8, 0.1, 0.1]), cfg.split_seed, dataset)
+    res = ConvertResult(dataset, out_path)
+    jobs, pre_bad = [], []
+    for tid, p in entries:
+        if not p.is_dir():
+            pre_bad.append(ConvertError(f"trial {tid}: {p}: listed in {raw_root / 'manifest.json'} but missing "
+                                        f"(incomplete trial, see {raw_root / '.incomplete'})"))
+        jobs.append((p, dataset, cfg))
+    if pre_bad and not cfg.skip_bad:
+        raise pre_bad[0]
+    grid = TankGrid(cfg.resolution)
+    writer = H5Writer(out_path, grid.shape, cfg.compression)
+    ok = False
+    own_pool = None
+    try:
+        if pool is None and cfg.workers > 1 and len(jobs) > 1:
+            own_pool = pool = mp.get_context("fork").Pool(cfg.workers)
+        results = pool.imap(_worker, [j for j in jobs if j[0].is_dir()]) if pool is not None \
+            else (_worker(j) for j in jobs if j[0].is_dir())
+        trials: list[dict] = []
+        sample_split: list[str] = []
+        for e in pre_bad:
+            res.skipped.append({"trial_id": str(e).split(":")[0].removeprefix("trial "), "reason": str(e)})
+        timing = {"decode": 0.0, "rectify": 0.0, "detect": 0.0}
+        for r in results:
+            if isinstance(r, ConvertError):
+                if not cfg.skip_bad:
+                    raise r
+                res.skipped.append({"trial_id": str(r).split(":")[0].removeprefix("trial "), "reason": str(r)})
+                continue
+            t_index = len(trials)
+            split = split_of[r["trial_id"]]
+            trials.append({"trial_id": r["trial_id"], "protocol": r["protocol"], "split": split, "sha256": r["sha256"]})
+            fr, sm = r["frames"], r["samples"]
+            nf = len(fr["raw_index"])
+            first = writer.add_frames({**fr, "trial": np.full(nf, t_index, np.int32)})
+            sm = dict(sm)
+            sm["state_frame"] = sm["state_frame"] + first
+            sm["next_frame"] = sm["next_frame"] + first
+            writer.add_samples({**sm, "trial": np.full(len(sm["step"]), t_index, np.int32)})
+            sample_split += [split] * len(sm["step"])
+            res.errors.merge(r["errors"])
+            for k in timing:
+                timing[k] += r["timing"][k]
+        if not trials:
+            raise ConvertError(f"{dataset}: no trial could be converted ({len(res.skipped)} skipped)")
+        ss = np.asarray(sample_split)
+        splits = {k: np.flatnonzero(ss == k) for k in ("train", "val", "test")}
+        attrs = {
+            "schema_version": SCHEMA_VERSION, "dataset": dataset, "kind": KIND[dataset], "size": size,
+            "resolution": np.array(grid.shape, np.int64), "mm_per_px": float(grid.mm_per_px),
+            "tank_mm": np.array(grid.tank_mm, np.float64), "vision_px": int(cfg.vision_px),
+            "state_range_mm": np.array(cfg.state_range_mm, np.float64),
+            "delta_range_mm": np.array(cfg.delta_range_mm, np.float64),
+            "pairs": cfg.pairs, "n_frames": writer.n_frames, "n_samples": writer.n_samples, "n_trials": len(trials),
+            "split_seed": int(cfg.split_seed), "split_fractions": list(map(float, cfg.splits.get(dataset, []))),
+            "units": {"height_mm": "mm along the tank normal, groomed sand = 0", "robot": "x mm, y mm, phi rad from +x",
+                      "obstacles": "mm (tank frame: x lateral, y up-slope)", "action": "uint8 RGB, /127.5 - 1 -> [-1, 1]",
+                      "grid": "row 0 = up-slope end, column 0 = tank x = 0"},
+            "normalisation": "x_norm = 2 (x_mm - lo) / (hi - lo) - 1, clipped to [-1, 1]; state uses state_range_mm, "
+                             "target (next - state) uses delta_range_mm",
+            "action_image": ActionImageSpec().to_dict(), "vision": asdict(VisionConfig()),
+            "action_ids": ACTION_IDS, "compression": cfg.compression or "none",
+            "pose_source": "diffusivegrain.vision on the vision_px grid; robot actions placed at the image-derived "
+                           "robot pose of I_t, manipulator actions at gantry_xy_mm + orientation_deg",
+        }
+        writer.finish(trials, splits, attrs)
+        res.n_trials, res.n_frames, res.n_samples = len(trials), writer.n_frames, writer.n_samples
+        res.split_samples = {k: int(len(v)) for k, v in splits.items()}
+        res.split_trials = {k: sum(t["split"] == k for t in trials) for k in ("train", "val", "test")}
+        res.timing = timing
+        ok = True
+    finally:
+        writer.close(commit=ok)
+        if own_pool is not None:
+            own_pool.terminate()
+            own_pool.join()
+    res.seconds = time.perf_counter() - t0
+    return res
