@@ -38,7 +38,7 @@ class ConvertError(RuntimeError):
 @dataclass(frozen=True)
 class ConvertConfig:
     resolution: int = 96
-    vision_px: int = 200  # grid the poses are read on (3 mm/px), whatever the output resolution
+    vision_px: int = 200  # (vision.VISION_PX) grid the poses are read on (3 mm/px), whatever the output resolution
     pairs: str = "action"  # action: (before, after) per step | consecutive: every frame pair within an action
     state_range_mm: tuple[float, float] = (-40.0, 120.0)  # pits ~ -30, groomed 0, robot top ~110
     delta_range_mm: tuple[float, float] = (-120.0, 120.0)  # a body leaving / arriving at a pixel

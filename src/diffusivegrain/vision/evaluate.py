@@ -68,6 +68,7 @@ class PoseErrors:
     obstacle_mm: list[float] = field(default_factory=list)
     obstacle_hard_mm: list[float] = field(default_factory=list)  # touching or next to a body
     missed: int = 0
+    missed_occluded: int = 0  # of the missed: true centre under the robot / manipulator pixels
     false: int = 0
     n_true: int = 0
     count_exact: int = 0
@@ -95,6 +96,17 @@ class PoseErrors:
             self.worst.append((d, where))
         self.n_true += len(true)
         self.missed += len(true) - len(m)
+        if state.body_mask is not None and state.body_mask.any():
+            hit = {j for _, j, _ in m}
+            H, W = state.body_mask.shape
+            mmpx = tank_mm[0] / W
+            pad = max(int(round(10.0 / mmpx)), 1)
+            for j, (x, y) in enumerate(true):
+                if j in hit:
+                    continue
+                c, r = int(x / mmpx), int((tank_mm[1] - y) / mmpx)
+                win = state.body_mask[max(r - pad, 0):r + pad + 1, max(c - pad, 0):c + pad + 1]
+                self.missed_occluded += int(win.any())
         self.false += len(state.obstacles) - len(m)
         self.count_exact += int(len(state.obstacles) == len(true))
         if gt.get("robot") is not None and not gt.get("flipped", False):
@@ -109,7 +121,7 @@ class PoseErrors:
     def merge(self, other: "PoseErrors") -> None:
         for k in ("obstacle_mm", "obstacle_hard_mm", "robot_mm", "heading_deg"):
             getattr(self, k).extend(getattr(other, k))
-        for k in ("missed", "false", "n_true", "count_exact", "frames", "robot_missed"):
+        for k in ("missed", "missed_occluded", "false", "n_true", "count_exact", "frames", "robot_missed"):
             setattr(self, k, getattr(self, k) + getattr(other, k))
         self.worst = sorted(self.worst + other.worst, reverse=True)[:10]
 
@@ -127,6 +139,7 @@ class PoseErrors:
             "obstacle_hard_median_mm": q(self.obstacle_hard_mm, 50),
             "obstacle_hard_p95_mm": q(self.obstacle_hard_mm, 95),
             "obstacle_missed": self.missed,
+            "obstacle_missed_occluded": self.missed_occluded,
             "obstacle_false": self.false,
             "count_exact_frac": self.count_exact / self.frames if self.frames else float("nan"),
             "robot_frames": len(self.robot_mm),

@@ -144,6 +144,18 @@ def _robot_pose(chassis: np.ndarray, rel: np.ndarray, grid: TankGrid, cfg: Visio
     return float(x_mm), float(y_mm), phi
 
 
+def _wall_ridge(stat: np.ndarray, comp: np.ndarray, shape: tuple[int, int], b: int) -> bool:
+    """Sand piled against a wall (avalanche run-out) is cut by the border strip: a candidate that
+    touches the strip and is elongated along it is a ridge, not an obstacle."""
+    x, y, w, h = (int(v) for v in stat[:4])
+    H, W = shape
+    touches = x <= b + 1 or y <= b + 1 or x + w >= W - b - 1 or y + h >= H - b - 1
+    if not touches:
+        return False
+    (_, _), (rw, rh), _ = cv2.minAreaRect(cv2.findNonZero(comp.astype(np.uint8)))
+    return max(rw, rh) > 1.6 * max(min(rw, rh), 1.0)
+
+
 def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: VisionConfig) -> list[tuple[float, float]]:
     mmpx = grid.mm_per_px
     # the interpolated rim around a body is not an obstacle
@@ -165,6 +177,8 @@ def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: Visi
     keep = np.zeros(n, bool)
     for i in range(1, n):
         if stats[i, cv2.CC_STAT_AREA] * mmpx**2 >= cfg.obstacle_min_area_mm2:
+            if _wall_ridge(stats[i], lab == i, rel.shape, b):
+                continue
             comp = lab == i
             keep[i] = rel[comp].max() >= cfg.obstacle_peak_mm and steep[comp].mean() >= cfg.flank_fraction
     mask = keep[lab]
@@ -192,3 +206,20 @@ def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: Visi
         found.append((float(area), float(x_mm), float(y_mm)))
     found.sort(reverse=True)
     return [(x, y) for _, x, y in found[: cfg.max_obstacles]]
+
+
+VISION_PX = 200  # grid the pose reader works on (3 mm/px): finer costs time, coarser accuracy
+
+
+def poses_from_height(height_mm: np.ndarray, mm_per_px: float, cfg: VisionConfig = VisionConfig()) -> dict:
+    """The predictors' pose callable: a (H, W) height map (mm) at ``mm_per_px`` -> ``{"obstacles":
+    [(x, y), ...], "robot": (x, y, phi) | None}`` (tank mm, rad). Maps are resampled to the
+    vision grid first, so images at any dataset resolution are read the same way."""
+    h = np.asarray(height_mm, np.float32)
+    tank = (h.shape[1] * mm_per_px, h.shape[0] * mm_per_px)
+    grid = TankGrid(VISION_PX, tank)
+    if h.shape != grid.shape:
+        interp = cv2.INTER_AREA if h.shape[0] > grid.shape[0] else cv2.INTER_LINEAR
+        h = cv2.resize(h, (grid.shape[1], grid.shape[0]), interpolation=interp)
+    st = detect(h, grid, cfg)
+    return {"obstacles": list(st.obstacles), "robot": st.robot}

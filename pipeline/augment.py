@@ -1,0 +1,46 @@
+"""Stage augment: processed/robot.h5 -> processed/robot_augmented.h5 (params section ``augment``)."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from diffusivegrain.config import load_params
+from diffusivegrain.datasets.augment import AugmentConfig, augment_file
+from diffusivegrain.datasets.figures import augmentation_figure
+from diffusivegrain.tracking import stage_run
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--no-track", action="store_true")
+    args = ap.parse_args(argv)
+    params = load_params(args.params)
+    p = dict(params["augment"])
+    cfg = AugmentConfig.from_params(p)
+    src, out = Path(p.get("source", "processed/robot.h5")), Path(p.get("out", "processed/robot_augmented.h5"))
+    fig = Path(p.get("figure", "reports/fig_augmentation.png"))
+    if not src.exists():
+        print(f"augment: error: {src} not found (run the convert stage first)", file=sys.stderr)
+        return 2
+
+    def run(mlf):
+        s = augment_file(src, out, cfg)
+        augmentation_figure(src, out, fig)
+        print(f"augment: {s['n_samples']} samples, {s['obstacles_mean']:.2f} obstacles per frame "
+              f"({s['obstacles_min']}..{s['obstacles_max']}) -> {out}; figure {fig}")
+        if mlf is not None:
+            mlf.log_metrics({k: float(v) for k, v in s.items()})
+            mlf.log_artifact(str(fig), artifact_path="samples")
+
+    if args.no_track:
+        run(None)
+    else:
+        with stage_run("augment", params["size"], {"augment": p}) as mlf:
+            run(mlf)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,69 @@
+"""Stage convert: raw/ -> processed/{manipulator,robot,experiment}.h5 (params section ``convert``)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from diffusivegrain.config import load_params
+from diffusivegrain.datasets import ConvertConfig, ConvertError, convert_dataset
+from diffusivegrain.datasets.figures import samples_figure
+from diffusivegrain.tracking import stage_run
+from diffusivegrain.utils.atomic import write_json_atomic
+from diffusivegrain.vision.evaluate import goals_met
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--skip-bad", action="store_true", help="skip bad trials and report them instead of failing")
+    ap.add_argument("--no-track", action="store_true", help="no MLflow run")
+    args = ap.parse_args(argv)
+    params = load_params(args.params)
+    p = dict(params["convert"])
+    if args.skip_bad:
+        p["skip_bad"] = True
+    cfg = ConvertConfig.from_params(p)
+    raw = Path(p.get("raw_dir") or params["capture"]["raw_dir"])
+    out = Path(p.get("out_dir", "processed"))
+    report_path = Path(p.get("report", out / "convert_report.json"))
+    report = {"size": params["size"], "datasets": {}}
+
+    def run(mlf):
+        for name in p.get("datasets", ["manipulator", "robot", "experiment"]):
+            r = convert_dataset(raw, out / f"{name}.h5", name, cfg, size=params["size"])
+            s = r.summary()
+            s["goals_met"] = goals_met(s["pose_errors"])
+            report["datasets"][name] = s
+            print(f"convert {name}: {r.n_trials} trials, {r.n_frames} frames, {r.n_samples} samples "
+                  f"{s['split_samples']}, {s['frames_per_s']} frames/s, skipped {len(r.skipped)}")
+            print(f"  pose errors vs sim ground truth: {json.dumps(s['pose_errors'])}")
+            if mlf is not None:
+                mlf.log_metrics({f"{name}.n_samples": r.n_samples, f"{name}.n_frames": r.n_frames,
+                                 f"{name}.n_trials": r.n_trials, f"{name}.skipped": len(r.skipped),
+                                 f"{name}.frames_per_s": s["frames_per_s"] or 0.0,
+                                 **{f"{name}.split.{k}": v for k, v in r.split_samples.items()},
+                                 **{f"{name}.pose.{k}": float(v) for k, v in s["pose_errors"].items()
+                                    if v == v}})
+                fig = samples_figure(out / f"{name}.h5", out / f".{name}_samples.png")
+                mlf.log_artifact(str(fig), artifact_path="samples")
+                fig.unlink(missing_ok=True)
+        write_json_atomic(report_path, report)
+        if mlf is not None:
+            mlf.log_artifact(str(report_path))
+
+    try:
+        if args.no_track:
+            run(None)
+        else:
+            with stage_run("convert", params["size"], {"convert": p}) as mlf:
+                run(mlf)
+    except ConvertError as e:
+        print(f"convert: error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
