@@ -1,0 +1,100 @@
+"""Simulator throughput on one core: excavation steps/s with settling and rendering included.
+
+    python benchmarks/bench_sim.py [--quick]
+
+Prints medians over repeated runs of each case, and what the paper-size dataset would take.
+"""
+from __future__ import annotations
+
+import os
+
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ[var] = "1"
+
+import argparse
+import statistics
+import time
+
+import cv2
+
+cv2.setNumThreads(1)
+
+from diffusivegrain.raw.writer import encode_depth_png  # noqa: E402
+from diffusivegrain.rig import ActionCommand, ObstacleSpec, TrialSetup  # noqa: E402
+from diffusivegrain.sim import SimConfig, SimRig  # noqa: E402
+
+PAPER_FRAMES = 24_590 + 13_480
+
+
+def timed_trial(rig: SimRig, setup: TrialSetup, commands: list[ActionCommand]) -> tuple[float, int, dict]:
+    """Seconds and frames for one trial after reset: execute + observe + PNG encode per step."""
+    rig.reset(setup)
+    parts = {"execute": 0.0, "render": 0.0, "encode": 0.0}
+    frames = 0
+    t0 = time.perf_counter()
+    for cmd in commands:
+        a = time.perf_counter()
+        res = rig.execute(cmd)
+        b = time.perf_counter()
+        f = rig.observe()
+        c = time.perf_counter()
+        for fr in res.frames + [f]:
+            encode_depth_png(fr.depth)
+        d = time.perf_counter()
+        parts["execute"] += b - a
+        parts["render"] += c - b
+        parts["encode"] += d - c
+        frames += len(res.frames) + 1
+    return time.perf_counter() - t0, frames, parts
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    repeats = 3 if args.quick else 7
+    steps = 4 if args.quick else 8
+    cases = {
+        "manipulator, both legs, 3 obstacles": (
+            TrialSetup("manipulator", 20.0, (ObstacleSpec(220, 330), ObstacleSpec(380, 330), ObstacleSpec(300, 420)),
+                       0.0, (300, 260), 1),
+            [ActionCommand("both", (300 + 10 * (i % 3), 260 + 5 * i), 0.0) for i in range(steps)],
+        ),
+        "robot, AF, no obstacles": (
+            TrialSetup("robot", 20.0, (), 0.0, (300, 150), 2), [ActionCommand("AF")] * steps),
+        "robot, random actions, 3 obstacles": (
+            TrialSetup("robot", 20.0, (ObstacleSpec(150, 400), ObstacleSpec(450, 420), ObstacleSpec(300, 520)),
+                       15.0, (300, 150), 3),
+            [ActionCommand(a) for a in ("LP", "AF", "RFE", "RP", "FP", "LFE", "AF", "LP")[:steps]]),
+    }
+    print(f"one core; {repeats} repeats x {steps} actions per case; medians")
+    for fpa in (1, 10):
+        rig = SimRig(SimConfig(frames_per_action=fpa))
+        rig.connect()
+        timed_trial(rig, *cases["robot, AF, no obstacles"])  # JIT warm-up
+        print(f"\nframes_per_action = {fpa}")
+        print(f"{'case':38s} {'actions/s':>10s} {'frames/s':>9s} {'execute':>8s} {'render':>7s} {'encode':>7s}  (ms per action)")
+        fps_all = []
+        for name, (setup, cmds) in cases.items():
+            runs = [timed_trial(rig, setup, cmds) for _ in range(repeats)]
+            sec = statistics.median(r[0] for r in runs)
+            frames = runs[0][1]
+            med = {k: statistics.median(r[2][k] for r in runs) / len(cmds) * 1000 for k in runs[0][2]}
+            fps_all.append(frames / sec)
+            print(f"{name:38s} {len(cmds) / sec:10.1f} {frames / sec:9.1f} {med['execute']:8.1f} "
+                  f"{med['render']:7.1f} {med['encode']:7.1f}")
+        fps = statistics.median(fps_all)
+        print(f"paper-size dataset ({PAPER_FRAMES} frames) at the median {fps:.1f} frames/s: "
+              f"{PAPER_FRAMES / fps / 60:.0f} min (goal <= 35 min at >= 20 steps/s)")
+    rig = SimRig(SimConfig())
+    rig.connect()
+    t = []
+    for _ in range(repeats):
+        a = time.perf_counter()
+        rig.reset(cases["robot, AF, no obstacles"][0])
+        t.append(time.perf_counter() - a)
+    print(f"\ntrial reset (groom + settle): {statistics.median(t) * 1000:.0f} ms median")
+
+
+if __name__ == "__main__":
+    main()
