@@ -1,0 +1,53 @@
+"""Image-derived poses against the simulator's ground truth, on the vision grid and via poses_from_height."""
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from diffusivegrain.datasets.action_image import ActionImageSpec, render_action
+from diffusivegrain.raw import iter_trials
+from diffusivegrain.vision import TankGrid, detect, height_map, poses_from_height
+from diffusivegrain.vision.evaluate import PoseErrors, goals_met
+
+
+def test_pose_errors_meet_goals(vision_raw):
+    g4, g = TankGrid(400), TankGrid(200)
+    pe = PoseErrors()
+    for proto in ("manipulator", "robot", "experiment"):
+        for t in iter_trials(vision_raw, proto):
+            for r in t.ground_truth:
+                h = cv2.resize(height_map(t.frame(r["frame"]), t.calibration, g4), (200, 200), interpolation=cv2.INTER_AREA)
+                pe.add(detect(h, g), r, t.trial_id)
+    s = pe.summary()
+    assert s["robot_frames"] >= 6 and s["obstacles_true"] >= 6
+    assert all(goals_met(s).values()), s
+    assert s["obstacle_missed"] - s["obstacle_missed_occluded"] <= 0.1 * s["obstacles_true"], s
+
+
+def test_poses_from_height_any_resolution(vision_raw):
+    t = next(iter_trials(vision_raw, "experiment"))
+    r = t.ground_truth[0]
+    for px in (96, 400):
+        h = height_map(t.frame(r["frame"]), t.calibration, TankGrid(px))
+        out = poses_from_height(h, 600.0 / px)
+        x, y, phi = out["robot"]
+        assert math.hypot(x - r["robot"][0], y - r["robot"][1]) < 10.0
+        assert abs((phi - r["robot"][2] + math.pi) % (2 * math.pi) - math.pi) < math.radians(3)
+        assert len(out["obstacles"]) >= 1
+
+
+def test_action_image_geometry():
+    g = TankGrid(400)  # 1.5 mm/px
+    im = render_action(g, [(300.0, 300.0)], math.pi / 2, ActionImageSpec())
+    cov = im.max(0).astype(float) / 255
+    # gradient colours: blue at entry (ahead, up-slope = low rows), red at exit
+    cols = np.flatnonzero(cov.sum(0) > 0)
+    rows = np.flatnonzero(cov.sum(1) > 0)
+    assert abs(len(rows) * 1.5 - 120.0) <= 3.0 and abs(len(cols) * 1.5 - 15.0) <= 3.0
+    top, bottom = im[:, rows[1], 200], im[:, rows[-2], 200]
+    assert top[2] > 200 and top[0] < 20 and bottom[0] > 200 and bottom[2] < 20
+    assert im[1].max() == 0  # no green
+    # entry 30 mm ahead of the hub (y = 330 -> row 179)
+    assert abs(rows[0] - 179) <= 1
