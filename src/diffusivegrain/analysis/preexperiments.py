@@ -38,6 +38,7 @@ def _match(before: list, after: list) -> dict[int, int]:
 class SpacingResult:
     direction: str
     gap_cm: float | None
+    repeat: int
     displacement_mm: float
     gt_displacement_mm: float | None
 
@@ -64,29 +65,34 @@ def spacing_displacements(raw_root: Path, grid: TankGrid, trial_ids: list[str] |
             o0, o1 = g[step["frame_before"]]["obstacles"][0], g[step["frame_after"]]["obstacles"][0]
             gt = math.hypot(o1["x"] - o0["x"], o1["y"] - o0["y"])
         labels = tr.meta.get("labels", {})
-        out.append(SpacingResult(labels.get("direction", "?"), labels.get("gap_cm"), d, gt))
+        out.append(SpacingResult(labels.get("direction", "?"), labels.get("gap_cm"), int(labels.get("repeat", 0)), d, gt))
     return out
 
 
 def spacing_table(results: list[SpacingResult]) -> dict:
-    lone = [r.displacement_mm for r in results if r.direction == "lone"]
-    lone_gt = [r.gt_displacement_mm for r in results if r.direction == "lone" and r.gt_displacement_mm is not None]
+    """Mean displacement per configuration, and its ratio to the lone obstacle on the same terrains
+    (repeat r of a configuration and lone trial r share a groomed surface)."""
+    lone = {r.repeat: r for r in results if r.direction == "lone"}
     if not lone:
         raise ValueError("pre_spacing: no lone-obstacle trials to normalise by")
-    base, base_gt = float(np.mean(lone)), (float(np.mean(lone_gt)) if lone_gt else None)
-    table: dict = {"lone_displacement_mm": base, "lone_n": len(lone), "lone_displacement_gt_mm": base_gt,
-                   "directions": {}}
+    base = float(np.mean([r.displacement_mm for r in lone.values()]))
+    gts = [r.gt_displacement_mm for r in lone.values() if r.gt_displacement_mm is not None]
+    table: dict = {"lone_displacement_mm": base, "lone_n": len(lone),
+                   "lone_displacement_gt_mm": float(np.mean(gts)) if gts else None, "directions": {}}
     groups = defaultdict(list)
     for r in results:
         if r.direction != "lone":
             groups[(r.direction, r.gap_cm)].append(r)
     for (direction, gap), rs in sorted(groups.items()):
+        paired = [r for r in rs if r.repeat in lone]
         d = [r.displacement_mm for r in rs]
-        gts = [r.gt_displacement_mm for r in rs if r.gt_displacement_mm is not None]
+        ref = np.mean([lone[r.repeat].displacement_mm for r in paired]) if paired else base
+        gt = [r.gt_displacement_mm for r in paired if r.gt_displacement_mm is not None]
+        gt_ref = [lone[r.repeat].gt_displacement_mm for r in paired if lone[r.repeat].gt_displacement_mm is not None]
         table["directions"].setdefault(direction, {})[f"{gap:g}"] = {
-            "n": len(d), "displacement_mm": float(np.mean(d)), "std_mm": float(np.std(d)),
-            "ratio": float(np.mean(d) / base) if base > 0 else float("nan"),
-            "ratio_gt": float(np.mean(gts) / base_gt) if gts and base_gt else None,
+            "n": len(d), "n_paired": len(paired), "displacement_mm": float(np.mean(d)), "std_mm": float(np.std(d)),
+            "ratio": float(np.mean([r.displacement_mm for r in paired]) / ref) if paired and ref > 0 else float(np.mean(d) / base),
+            "ratio_gt": float(np.mean(gt) / np.mean(gt_ref)) if gt and gt_ref and np.mean(gt_ref) > 0 else None,
         }
     return table
 

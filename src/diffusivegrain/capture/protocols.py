@@ -83,21 +83,23 @@ def pre_spacing(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
     lead = float(_require(p, "leg_offset_mm", w, float, 0))
     ref = (300.0, 330.0)
     hub = (ref[0], ref[1] - lead)
-    configs: list[tuple[str, float | None]] = [("lone", None)] * lone
+    # Common random terrain: repeat r of every configuration, and lone trial r, share one groomed
+    # surface, so each ratio compares the same terrain with and without the neighbour.
+    configs: list[tuple[str, float | None, int]] = [("lone", None, r) for r in range(lone)]
     for direction in ("fore_aft", "lateral"):
         for g in gaps:
-            configs += [(direction, g)] * repeats
+            configs += [(direction, g, r) for r in range(repeats)]
     specs = []
-    for i, (direction, gap) in enumerate(configs):
+    for i, (direction, gap, rep) in enumerate(configs):
         obstacles = [ObstacleSpec(*ref, radius_mm=radius)]
         if direction == "fore_aft":  # neighbour further up the slope
             obstacles.append(ObstacleSpec(ref[0], ref[1] + 2 * radius + 10 * gap, radius_mm=radius))
         elif direction == "lateral":
             obstacles.append(ObstacleSpec(ref[0] - 2 * radius - 10 * gap, ref[1], radius_mm=radius))
         setup = TrialSetup("manipulator", slope_deg, tuple(obstacles), 0.0, (hub[0] + 75.0, 2000.0),
-                           _terrain_seed(seed, w, i), notes=f"{direction} gap {gap} cm")
+                           _terrain_seed(seed, w, 10_000 + rep), notes=f"{direction} gap {gap} cm")
         specs.append(TrialSpec(w, i, seed, setup, (ActionCommand("left", (hub[0] + 75.0, hub[1]), 0.0, park_after=True),),
-                               {"direction": direction, "gap_cm": gap}))
+                               {"direction": direction, "gap_cm": gap, "repeat": rep}))
     return specs
 
 
