@@ -36,33 +36,44 @@ def _relax(
     h, flowing, owner, n_owner_cells, width_cells, disp, tan_start, tan_stop, sin_phi, cos_phi, dx, flow_depth,
     relax, max_iters, tol, dam,
 ):
-    """Iterate the flow rule in place. Returns (iterations, volume moved in mm^3)."""
+    """Iterate the flow rule in place. Returns (iterations, volume moved in mm^3).
+
+    Only cells that may change are visited: a cell is revisited when it, or a neighbour, changed
+    height or flow state in the previous iteration (all others are at rest by construction).
+    """
     ny, nx = h.shape
     dh = np.zeros_like(h)
     nxt = np.zeros((ny, nx), dtype=np.uint8)
+    active = np.zeros((ny, nx), dtype=np.uint8)
+    touched = np.zeros((ny, nx), dtype=np.uint8)
     moved_total = 0.0
-    it = 0
-    # bounding box of the cells that may move
-    active_rows = np.zeros(ny, dtype=np.uint8)
+    i_lo, i_hi, j_lo, j_hi = ny, -1, nx, -1
     for i in range(ny):
         for j in range(nx):
             if flowing[i, j]:
-                active_rows[i] = 1
-                break
+                for k in range(8):
+                    ii = i + _OFFS[k, 0]
+                    jj = j + _OFFS[k, 1]
+                    if 0 <= ii < ny and 0 <= jj < nx:
+                        active[ii, jj] = 1
+                active[i, j] = 1
+                i_lo = min(i_lo, i - 1)
+                i_hi = max(i_hi, i + 1)
+                j_lo = min(j_lo, j - 1)
+                j_hi = max(j_hi, j + 1)
+    it = 0
     for it in range(max_iters):
-        any_move = False
-        i_lo, i_hi = ny, -1
-        for i in range(ny):
-            if active_rows[i]:
-                if i < i_lo:
-                    i_lo = i
-                i_hi = i
-        if i_hi < 0:
+        if i_hi < i_lo:
             break
-        i_lo = max(i_lo - 1, 0)
-        i_hi = min(i_hi + 1, ny - 1)
+        i_lo = max(i_lo, 0)
+        j_lo = max(j_lo, 0)
+        i_hi = min(i_hi, ny - 1)
+        j_hi = min(j_hi, nx - 1)
+        any_move = False
         for i in range(i_lo, i_hi + 1):
-            for j in range(nx):
+            for j in range(j_lo, j_hi + 1):
+                if not active[i, j]:
+                    continue
                 # agitated if this cell or a neighbour flowed last iteration
                 agit = flowing[i, j]
                 if not agit:
@@ -100,30 +111,46 @@ def _relax(
                         q *= 1.0 - dam
                     dh[i, j] -= q
                     dh[ii, jj] += q
+                    touched[ii, jj] = 1
                     out += q
                     if oc >= 0:
                         step = q * dx / flow_depth / n_owner_cells[oc]
                         disp[oc, 0] += step * dj / norm
                         disp[oc, 1] += step * di / norm
+                if out > 0.0:
+                    touched[i, j] = 1
                 if out > tol:
                     nxt[i, j] = 1
                     any_move = True
                     moved_total += out
-        for i in range(ny):
-            active_rows[i] = 0
-        for i in range(max(i_lo - 1, 0), min(i_hi + 2, ny)):  # neighbours of the band received sand
-            for j in range(nx):
-                if dh[i, j] != 0.0:
+        # apply, and find the cells to visit next: changed cells, changed flow states, neighbours
+        a_lo, a_hi = max(i_lo - 1, 0), min(i_hi + 1, ny - 1)
+        b_lo, b_hi = max(j_lo - 1, 0), min(j_hi + 1, nx - 1)
+        n_lo, n_hi, m_lo, m_hi = ny, -1, nx, -1
+        for i in range(a_lo, a_hi + 1):
+            for j in range(b_lo, b_hi + 1):
+                active[i, j] = 0
+        for i in range(a_lo, a_hi + 1):
+            for j in range(b_lo, b_hi + 1):
+                changed = touched[i, j] or (flowing[i, j] != nxt[i, j])
+                if touched[i, j]:
                     h[i, j] += dh[i, j]
                     dh[i, j] = 0.0
+                    touched[i, j] = 0
                 flowing[i, j] = nxt[i, j]
-                if nxt[i, j]:
-                    active_rows[i] = 1
-                    if i > 0:
-                        active_rows[i - 1] = 1
-                    if i < ny - 1:
-                        active_rows[i + 1] = 1
                 nxt[i, j] = 0
+                if changed or flowing[i, j]:
+                    for di in range(-2, 3):  # flow state reaches neighbours' thresholds too
+                        for dj in range(-2, 3):
+                            ii = i + di
+                            jj = j + dj
+                            if 0 <= ii < ny and 0 <= jj < nx:
+                                active[ii, jj] = 1
+                    n_lo = min(n_lo, i - 2)
+                    n_hi = max(n_hi, i + 2)
+                    m_lo = min(m_lo, j - 2)
+                    m_hi = max(m_hi, j + 2)
+        i_lo, i_hi, j_lo, j_hi = n_lo, n_hi, m_lo, m_hi
         if not any_move:
             break
     return it + 1, moved_total * dx * dx
