@@ -111,9 +111,10 @@ class DepthCamera:
 
     @staticmethod
     def _occluded(disp: np.ndarray) -> np.ndarray:
-        """Pixels hidden from the right imager: a nearer point to their right covers them."""
-        span = int(math.ceil(float(disp.max() - disp.min())))
+        """Pixels hidden from the right imager: a point u' > u covers u when
+        d(u') - d(u) >= u' - u, i.e. when the suffix maximum of d - u beats d(u) - u."""
+        g = disp - np.arange(disp.shape[1], dtype=np.float32)[None, :]
+        suffix = np.maximum.accumulate(g[:, ::-1], axis=1)[:, ::-1]
         occ = np.zeros(disp.shape, bool)
-        for k in range(1, min(span, 40) + 1):
-            occ[:, :-k] |= (disp[:, k:] - disp[:, :-k]) >= k
+        occ[:, :-1] = suffix[:, 1:] >= g[:, :-1]
         return occ

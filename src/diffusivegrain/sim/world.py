@@ -19,7 +19,7 @@ BODY_LEG_OFFSETS = {  # body frame (x right, y forward), in units of (leg_x, leg
     "LF": (-1.0, 1.0), "RF": (1.0, 1.0), "LH": (-1.0, -1.0), "RH": (1.0, -1.0),
 }
 DANGER_HALF_ANGLE = math.pi / 4  # paper Sec. 4.4, beta = pi/4
-SETTLE_CHUNK = 12  # flow iterations between obstacle updates
+SETTLE_CHUNK = 24  # flow iterations between obstacle updates
 
 
 @dataclass
