@@ -31,3 +31,35 @@ stages:
     metrics:
       - reports/pre_experiments.json:
           cache: false
+
+  convert:
+    cmd: python pipeline/convert.py
+    deps:
+      - pipeline/convert.py
+      - src/diffusivegrain/datasets
+      - src/diffusivegrain/vision
+      - src/diffusivegrain/raw
+      - raw
+    params:
+      - convert
+      - sizes
+    outs:
+      - processed/manipulator.h5
+      - processed/robot.h5
+      - processed/experiment.h5
+    metrics:
+      - processed/convert_report.json:
+          cache: false
+
+  augment:
+    cmd: python pipeline/augment.py
+    deps:
+      - pipeline/augment.py
+      - src/diffusivegrain/datasets
+      - processed/robot.h5
+    params:
+      - augment
+    outs:
+      - processed/robot_augmented.h5
+      - reports/fig_augmentation.png:
+          cache: false

@@ -121,11 +121,40 @@ preexperiments:
   figure: reports/fig3_pre_experiments.png
   metrics: reports/pre_experiments.json
 
+convert:            # raw trials -> processed/*.h5 (docs/hdf5_layout.md)
+  out_dir: processed
+  datasets: [manipulator, robot, experiment]
+  report: processed/convert_report.json
+  resolution: 96                     # output images (paper: 400x400)
+  vision_px: 200                     # grid on which poses are read, independent of resolution
+  pairs: action                      # action (before/after each action) | consecutive (every frame pair)
+  state_range_mm: [-40.0, 120.0]     # [-1, 1] normalisation of heights
+  delta_range_mm: [-120.0, 120.0]    # [-1, 1] normalisation of changes
+  splits: {manipulator: [0.8, 0.1, 0.1], robot: [0.8, 0.1, 0.1], experiment: [0.0, 0.0, 1.0]}
+  split_seed: 0
+  compression: lzf                   # none | lzf | gzipN (measured: benchmarks/bench_convert.py)
+  workers: 2
+  skip_bad: false                    # true: skip bad trials, list them in the report
+
+augment:            # paper Sec. 4.2: obstacles stamped into the robot data, labels kept
+  source: processed/robot.h5
+  out: processed/robot_augmented.h5
+  figure: reports/fig_augmentation.png
+  seed: 0
+  n_min: 1
+  n_max: 5
+  radius_mm: [20.0, 27.0]
+  rock_fraction: 0.5
+  clearance_mm: 25.0
+  compression: lzf
+
 sizes:
   paper:
     sim:
       frames_per_action: 10   # video-like sub-action frames: ~24k manipulator images (paper: 24,590)
+    convert: {resolution: 400, pairs: consecutive}
   default:
+    convert: {resolution: 96}
     capture:
       protocols:
         pre_spacing: {repeats: 3, lone_trials: 5}
@@ -133,6 +162,7 @@ sizes:
         robot: {af_per_orientation: 2, other_per_orientation: 1, steps: 8}
         experiment: {trials: 12, steps: 8}
   smoke:
+    convert: {resolution: 32}
     capture:
       protocols:
         pre_spacing: {repeats: 1, lone_trials: 1, gaps_cm: [0, 8]}
