@@ -21,8 +21,8 @@ from diffusivegrain.predictors.unet import count_parameters
 
 NORM = Normalizer((-20.0, 60.0), (-30.0, 30.0))
 # Default-size architectures (keep in sync with params.yaml sizes.default)
-DEFAULT_ENV = UNetConfig(5, 1, 16, [1, 2, 4, 8], 1, 0.1, 32, "relu")
-DEFAULT_ROBOT = UNetConfig(4, 1, 16, [1, 2, 4, 8], 1, 0.1, None, "relu")
+DEFAULT_ENV = UNetConfig(5, 1, 8, [1, 2, 4, 8, 16], 1, 0.1, 32, "relu")
+DEFAULT_ROBOT = UNetConfig(4, 1, 8, [1, 2, 4, 8], 2, 0.1, None, "relu")
 ACTIONS, HORIZON = 6, 4
 
 
@@ -77,7 +77,7 @@ def main() -> None:
     ap.add_argument("--fast-steps", type=int, default=10)
     ap.add_argument("--big-batch", type=int, default=256)
     ap.add_argument("--paper-batches", type=int, nargs="*", default=[1], help="batches tried for paper size")
-    ap.add_argument("--train-batch", type=int, default=8)
+    ap.add_argument("--train-batch", type=int, default=16)
     ap.add_argument("--full-sample", action="store_true")
     ap.add_argument("--skip-paper", action="store_true")
     ap.add_argument("--json", type=str, default=None)

@@ -40,6 +40,7 @@ def main() -> None:
     ap.add_argument("--robot-epochs", type=int, default=6)
     ap.add_argument("--only", choices=["env", "robot"], default=None)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--env-prediction-type", choices=["epsilon", "sample"], default="epsilon")
     a = ap.parse_args()
     out = Path(a.out or tempfile.mkdtemp(prefix="synthfit_"))
     for kind, sec, ep in (("env", ENV, a.env_epochs), ("robot", ROBOT, a.robot_epochs)):
@@ -49,6 +50,8 @@ def main() -> None:
         tr = SyntheticDataset(a.n_train, a.res, kind, seed=0)
         va = SyntheticDataset(a.n_val, a.res, kind, seed=1)
         sec = {**sec, "out_dir": str(out / kind), "train": {**sec["train"], "epochs": ep}}
+        if kind == "env":
+            sec["diffusion"] = {**sec["diffusion"], "prediction_type": a.env_prediction_type}
         final = run_stage(kind, sec, "default", tr, va, tr.norm, "synthetic", blob_poses, MM_PER_PX, track=False)
         final["wall_s"] = round(time.perf_counter() - t0, 1)
         print(kind, json.dumps(final, sort_keys=True), flush=True)
