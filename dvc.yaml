@@ -63,3 +63,29 @@ stages:
       - processed/robot_augmented.h5
       - reports/fig_augmentation.png:
           cache: false
+
+  train_env:
+    cmd: python pipeline/train_env.py
+    deps:
+      - pipeline/train_env.py
+      - src/diffusivegrain/predictors
+      - processed/manipulator.h5
+    params:
+      - train_env
+      - sizes
+    outs:
+      - models/env:
+          persist: true   # resumes from the latest checkpoint after an interruption
+
+  train_robot:
+    cmd: python pipeline/train_robot.py
+    deps:
+      - pipeline/train_robot.py
+      - src/diffusivegrain/predictors
+      - processed/robot_augmented.h5
+    params:
+      - train_robot
+      - sizes
+    outs:
+      - models/robot:
+          persist: true

@@ -148,6 +148,22 @@ augment:            # paper Sec. 4.2: obstacles stamped into the robot data, lab
   clearance_mm: 25.0
   compression: lzf
 
+train_env:          # f_e: conditional DDPM U-Net (paper Table 4 values; sizes override)
+  data: processed/manipulator.h5
+  out_dir: models/env
+  unet: {base_channels: 64, channel_mults: [1, 2, 4, 8, 16], num_res_blocks: 2, dropout: 0.1, time_emb_dim: 32, activation: relu}
+  diffusion: {num_train_timesteps: 150, beta_start: 0.0001, beta_end: 0.025, beta_schedule: linear, prediction_type: epsilon, loss: mse, sampler: ddpm, num_inference_steps: 150, ddim_eta: 0.0}
+  train: {epochs: 100, batch_size: 1, lr: 1.0e-5, weight_decay: 1.0e-5, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 1, keep_last: 2}
+  eval: {n_samples: 64, batch_size: 16, sampler: ddim, num_inference_steps: 10, seed: 0, every: 1, n_figures: 4}
+
+train_robot:        # f_r: U-Net (paper Table 5 values; sizes override)
+  data: processed/robot_augmented.h5
+  out_dir: models/robot
+  unet: {base_channels: 64, channel_mults: [1, 2, 4, 8], num_res_blocks: 2, dropout: 0.1, activation: relu}
+  loss: mse
+  train: {epochs: 50, batch_size: 1, lr: 1.0e-4, weight_decay: 1.0e-4, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 1, keep_last: 2}
+  eval: {n_samples: 64, batch_size: 16, every: 1, n_figures: 4}
+
 sizes:
   paper:
     sim:
@@ -155,6 +171,14 @@ sizes:
     convert: {resolution: 400, pairs: consecutive}
   default:
     convert: {resolution: 96}
+    train_env:
+      unet: {base_channels: 8, num_res_blocks: 1}
+      train: {epochs: 8, batch_size: 16, lr: 5.0e-4}
+      eval: {every: 4}
+    train_robot:
+      unet: {base_channels: 8}
+      train: {epochs: 6, batch_size: 16, lr: 1.0e-3}
+      eval: {every: 3}
     capture:
       protocols:
         pre_spacing: {repeats: 3, lone_trials: 5}
@@ -163,6 +187,14 @@ sizes:
         experiment: {trials: 12, steps: 8}
   smoke:
     convert: {resolution: 32}
+    train_env:
+      unet: {base_channels: 4, channel_mults: [1, 2], num_res_blocks: 1}
+      train: {epochs: 1, batch_size: 4, lr: 1.0e-3, max_train_batches: 4, max_val_batches: 2}
+      eval: {n_samples: 4, num_inference_steps: 5, n_figures: 2}
+    train_robot:
+      unet: {base_channels: 4, channel_mults: [1, 2], num_res_blocks: 1}
+      train: {epochs: 1, batch_size: 4, lr: 1.0e-3, max_train_batches: 4, max_val_batches: 2}
+      eval: {n_samples: 4, n_figures: 2}
     capture:
       protocols:
         pre_spacing: {repeats: 1, lone_trials: 1, gaps_cm: [0, 8]}
