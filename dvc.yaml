@@ -8,10 +8,11 @@ stages:
       - src/diffusivegrain/raw
     params:
       - size
-      - sizes
       - sim
+      - sizes.${size}.sim
       - rig.type
       - capture
+      - sizes.${size}.capture
     outs:
       - raw:
           persist: true   # resumes: trials already complete are kept and skipped
@@ -42,7 +43,7 @@ stages:
       - raw
     params:
       - convert
-      - sizes
+      - sizes.${size}.convert
     outs:
       - processed/manipulator.h5
       - processed/robot.h5
@@ -59,6 +60,7 @@ stages:
       - processed/robot.h5
     params:
       - augment
+      - sizes.${size}.augment
     outs:
       - processed/robot_augmented.h5
       - reports/fig_augmentation.png:
@@ -72,7 +74,7 @@ stages:
       - processed/manipulator.h5
     params:
       - train_env
-      - sizes
+      - sizes.${size}.train_env
     outs:
       - models/env:
           persist: true   # resumes from the latest checkpoint after an interruption
@@ -85,7 +87,7 @@ stages:
       - processed/robot_augmented.h5
     params:
       - train_robot
-      - sizes
+      - sizes.${size}.train_robot
     outs:
       - models/robot:
           persist: true

@@ -101,7 +101,8 @@ capture:
       lone_trials: 7
       gaps_cm: [0, 2, 4, 6, 8]
       radius_mm: 25.0
-      leg_offset_mm: 65.0
+      leg_offset_mm: 50.0           # reference obstacle 5 cm up-slope of the leg's hub
+      directions: [fore_aft, lateral]   # fore_aft: neighbour down the incline; also: fore_aft_up
     pre_robot:        # paper Sec. 3: 6 actions x 3 trials
       trials_per_action: 3
       steps: 3
@@ -168,8 +169,14 @@ sizes:
   paper:
     sim:
       frames_per_action: 10   # video-like sub-action frames: ~24k manipulator images (paper: 24,590)
+    capture: {}
     convert: {resolution: 400, pairs: consecutive}
+    augment: {}
+    train_env: {}
+    train_robot: {}
   default:
+    sim: {}
+    augment: {}
     convert: {resolution: 96}
     train_env:
       unet: {base_channels: 8, num_res_blocks: 1}
@@ -181,11 +188,13 @@ sizes:
       eval: {every: 3}
     capture:
       protocols:
-        pre_spacing: {repeats: 3, lone_trials: 5}
+        pre_spacing: {repeats: 3, lone_trials: 3, directions: [fore_aft, lateral, fore_aft_up]}
         manipulator: {both_legs_per_orientation: 12, single_leg_per_orientation: 2, steps: 8}
         robot: {af_per_orientation: 2, other_per_orientation: 1, steps: 8}
         experiment: {trials: 12, steps: 8}
   smoke:
+    sim: {}
+    augment: {}
     convert: {resolution: 32}
     train_env:
       unet: {base_channels: 4, channel_mults: [1, 2], num_res_blocks: 1}

@@ -146,14 +146,15 @@ def figure(spacing: dict, robot: dict, path: Path, simulated: bool = True) -> No
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     ax = axes[0]
-    for direction, style in (("fore_aft", "o-"), ("lateral", "s--")):
+    for direction, style in (("fore_aft", "o-"), ("lateral", "s--"), ("fore_aft_up", "^:")):
         rows = spacing["directions"].get(direction, {})
         if not rows:
             continue
         gaps = sorted(float(g) for g in rows)
         ratio = [rows[f"{g:g}"]["ratio"] * 100 for g in gaps]
         err = [rows[f"{g:g}"]["std_mm"] / spacing["lone_displacement_mm"] * 100 for g in gaps]
-        label = "fore-aft (along slope)" if direction == "fore_aft" else "lateral"
+        label = {"fore_aft": "fore-aft, neighbour down-slope", "lateral": "lateral",
+                 "fore_aft_up": "fore-aft, neighbour up-slope"}[direction]
         ax.errorbar(gaps, ratio, yerr=err, fmt=style, capsize=3, label=f"{label}, ours (sim)")
     ax.axhline(100, color="r", ls=":", label="lone obstacle")
     pg = sorted(PAPER_FORE_AFT_RATIO)

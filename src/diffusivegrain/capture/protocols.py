@@ -73,7 +73,9 @@ def pre_spacing(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
     """Two obstacles at a gap of 0-8 cm, lateral or fore-aft, plus the lone reference obstacle.
 
     One gantry leg excavates down-slope of the reference obstacle; the analysis compares the
-    reference obstacle's displacement with and without its neighbour.
+    reference obstacle's displacement with and without its neighbour. Directions: ``fore_aft``
+    puts the neighbour down the incline from the reference (between it and the leg), ``lateral``
+    beside it, ``fore_aft_up`` up the incline.
     """
     w = "pre_spacing"
     repeats = _require(p, "repeats", w, minimum=1)
@@ -86,13 +88,19 @@ def pre_spacing(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
     # Common random terrain: repeat r of every configuration, and lone trial r, share one groomed
     # surface, so each ratio compares the same terrain with and without the neighbour.
     configs: list[tuple[str, float | None, int]] = [("lone", None, r) for r in range(lone)]
-    for direction in ("fore_aft", "lateral"):
+    directions = p.get("directions", ["fore_aft", "lateral"])
+    bad = set(directions) - {"fore_aft", "lateral", "fore_aft_up"}
+    if bad:
+        raise ProtocolError(f"params: capture.protocols.pre_spacing.directions: unknown {sorted(bad)}")
+    for direction in directions:
         for g in gaps:
             configs += [(direction, g, r) for r in range(repeats)]
     specs = []
     for i, (direction, gap, rep) in enumerate(configs):
         obstacles = [ObstacleSpec(*ref, radius_mm=radius)]
-        if direction == "fore_aft":  # neighbour further up the slope
+        if direction == "fore_aft":  # neighbour down the incline, in the reference's path
+            obstacles.append(ObstacleSpec(ref[0], ref[1] - 2 * radius - 10 * gap, radius_mm=radius))
+        elif direction == "fore_aft_up":
             obstacles.append(ObstacleSpec(ref[0], ref[1] + 2 * radius + 10 * gap, radius_mm=radius))
         elif direction == "lateral":
             obstacles.append(ObstacleSpec(ref[0] - 2 * radius - 10 * gap, ref[1], radius_mm=radius))
