@@ -169,28 +169,45 @@ class SimWorld:
             it, moved, _ = self.sand.relax()
             return it, moved
         total_it, total_moved = 0, 0.0
+        owner = counts = None
+        at = np.zeros((len(self.obstacles), 2))
+        slid_last = [True] * len(self.obstacles)
         for _ in range(max_chunks):
-            owner, counts = footprint_owner(self.obstacles, self.sand.nx, self.sand.ny, self.sand.dx)
+            pos = np.array([(ob.x, ob.y) for ob in self.obstacles])
+            if owner is None or np.abs(pos - at).max() > 0.25 * self.sand.dx:  # footprints moved
+                owner, counts = footprint_owner(self.obstacles, self.sand.nx, self.sand.ny, self.sand.dx)
+                at = pos
             it, moved, disp = self.sand.relax(owner, counts, SETTLE_CHUNK)
             total_it += it
             total_moved += moved
             slid = False
             for k, ob in enumerate(self.obstacles):
+                if not (slid_last[k] or self._flow_near(ob)):
+                    continue  # support unchanged since it was last found stable
                 sx, sy = self._support_slide(ob)
-                slid |= (sx != 0.0 or sy != 0.0)
+                slid_last[k] = sx != 0.0 or sy != 0.0
+                slid |= slid_last[k]
                 disp[k, 0] += sx
                 disp[k, 1] += sy
             step = np.hypot(disp[:, 0], disp[:, 1])
             for k, ob in enumerate(self.obstacles):
                 ob.x = float(np.clip(ob.x + disp[k, 0], ob.radius, self.cfg.tank_mm[0] - ob.radius))
                 ob.y = float(np.clip(ob.y + disp[k, 1], ob.radius, self.cfg.tank_mm[1] - ob.radius))
-            resolve_contacts(self.obstacles, step[: len(self.obstacles)])
+            if resolve_contacts(self.obstacles, step[: len(self.obstacles)]):
+                slid_last = [True] * len(self.obstacles)
             if slid:
                 self.sand.seed_unstable()
             elif not self.sand.is_flowing():
                 break
         self._update_obstacle_bases()
         return total_it, total_moved
+
+    def _flow_near(self, ob: Obstacle) -> bool:
+        dx = self.sand.dx
+        r = ob.max_radius + 2 * dx
+        j0, j1 = max(int((ob.x - r) / dx), 0), min(int((ob.x + r) / dx) + 1, self.sand.nx)
+        i0, i1 = max(int((ob.y - r) / dx), 0), min(int((ob.y + r) / dx) + 1, self.sand.ny)
+        return bool(self.sand.flowing[i0:i1, j0:j1].any())
 
     def _support_slide(self, ob: Obstacle) -> tuple[float, float]:
         """Rigid-body sliding: if the sand plane supporting the obstacle (least-squares fit over its
