@@ -42,6 +42,16 @@ def _relax(
     height or flow state in the previous iteration (all others are at rest by construction).
     """
     ny, nx = h.shape
+    # per-direction constants: horizontal distance, unit-vector norm, gravity part of dE
+    Hk = np.empty(8)
+    Nk = np.empty(8)
+    Gk = np.empty(8)
+    for k in range(8):
+        di = _OFFS[k, 0]
+        dj = _OFFS[k, 1]
+        Hk[k] = dx * math.sqrt(dj * dj + (di * cos_phi) ** 2)
+        Nk[k] = math.sqrt(di * di + dj * dj)
+        Gk[k] = -di * dx * sin_phi
     dh = np.zeros_like(h)
     nxt = np.zeros((ny, nx), dtype=np.uint8)
     active = np.zeros((ny, nx), dtype=np.uint8)
@@ -94,14 +104,13 @@ def _relax(
                     jj = j + dj
                     if ii < 0 or ii >= ny or jj < 0 or jj >= nx:
                         continue
-                    on = owner[ii, jj]
-                    dE = -di * dx * sin_phi + (hc - h[ii, jj]) * cos_phi
-                    H = dx * math.sqrt(dj * dj + (di * cos_phi) ** 2)
-                    s = dE / H
+                    H = Hk[k]
+                    s = (Gk[k] + (hc - h[ii, jj]) * cos_phi) / H
                     if s <= b:
                         continue
+                    on = owner[ii, jj]
                     q = relax * (s - b) * H / (2.0 * cos_phi)
-                    norm = math.sqrt(di * di + dj * dj)
+                    norm = Nk[k]
                     if on >= 0 and on != oc:
                         # a rock stands in the flowing layer: it dams part of the flux, and the
                         # dammed layer's momentum goes to the rock's cross-section (width in cells)
@@ -140,16 +149,17 @@ def _relax(
                 flowing[i, j] = nxt[i, j]
                 nxt[i, j] = 0
                 if changed or flowing[i, j]:
-                    for di in range(-2, 3):  # flow state reaches neighbours' thresholds too
-                        for dj in range(-2, 3):
+                    # a cell's outflow depends on its own and its neighbours' heights and flow states
+                    for di in range(-1, 2):
+                        for dj in range(-1, 2):
                             ii = i + di
                             jj = j + dj
                             if 0 <= ii < ny and 0 <= jj < nx:
                                 active[ii, jj] = 1
-                    n_lo = min(n_lo, i - 2)
-                    n_hi = max(n_hi, i + 2)
-                    m_lo = min(m_lo, j - 2)
-                    m_hi = max(m_hi, j + 2)
+                    n_lo = min(n_lo, i - 1)
+                    n_hi = max(n_hi, i + 1)
+                    m_lo = min(m_lo, j - 1)
+                    m_hi = max(m_hi, j + 1)
         i_lo, i_hi, j_lo, j_hi = n_lo, n_hi, m_lo, m_hi
         if not any_move:
             break
