@@ -56,6 +56,9 @@ class DepthCamera:
         v = np.arange(cfg.height, dtype=np.float32)[:, None]
         self._ku = np.broadcast_to((u - self.calib.cx) / cfg.fx, (cfg.height, cfg.width)).astype(np.float32)
         self._kv = np.broadcast_to((v - self.calib.cy) / cfg.fy, (cfg.height, cfg.width)).astype(np.float32)
+        H0 = np.float32(cfg.height_above_sand_mm)
+        self._mx0 = (((cxt + self._ku * H0) - self.x0) / SURFACE_RES_MM - 0.5).astype(np.float32)
+        self._my0 = (((cyt - self._kv * H0) - self.y0) / SURFACE_RES_MM - 0.5).astype(np.float32)
         self.frame_number = 0
 
     def surface_map(self, sand_h: np.ndarray) -> np.ndarray:
@@ -90,8 +93,9 @@ class DepthCamera:
         c = self.cfg
         H = np.float32(c.height_above_sand_mm)
         cxt, cyt = self.tank[0] / 2, self.tank[1] / 2
-        s = np.zeros((c.height, c.width), np.float32)
-        for _ in range(3):  # fixed-point ray / surface intersection
+        s = cv2.remap(surf, self._mx0, self._my0, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                      borderValue=float(FLOOR_Z_MM))  # rays meet the groomed plane first
+        for _ in range(2):  # fixed-point ray / surface intersection
             Z = H - s
             mx = ((cxt + self._ku * Z) - self.x0) / SURFACE_RES_MM - 0.5
             my = ((cyt - self._kv * Z) - self.y0) / SURFACE_RES_MM - 0.5
