@@ -84,36 +84,68 @@ def footprint_owner(obstacles: list[Obstacle], nx: int, ny: int, dx: float) -> t
     return owner, counts
 
 
-def resolve_contacts(obstacles: list[Obstacle], moved: np.ndarray, iterations: int = 4) -> int:
-    """Push touching obstacles apart; the mover pushes, the pushed one shares the displacement.
+def _contact(A: Obstacle, B: Obstacle) -> tuple[float, float, float]:
+    """Unit normal from A to B and the gap between their outlines along it (negative = overlap)."""
+    d = math.hypot(B.x - A.x, B.y - A.y)
+    ang = math.atan2(B.y - A.y, B.x - A.x)
+    ra = float(A.radial_limit(np.array([ang]))[0])
+    rb = float(B.radial_limit(np.array([ang + math.pi]))[0])
+    n = ((B.x - A.x) / d, (B.y - A.y) / d) if d > 1e-9 else (1.0, 0.0)
+    return n[0], n[1], d - ra - rb
 
-    ``moved`` (K,) is how far each obstacle just travelled: the faster one is the pusher, and
-    overlap is split in proportion to the other's inertia (mass proxy), so obstacles touch without
-    interpenetrating. Returns the number of contacts resolved.
-    """
+
+def collide(obstacles: list[Obstacle], disp: np.ndarray, passes: int = 4) -> int:
+    """Perfectly inelastic, frictionless contacts: where a step would close the gap between two
+    obstacles, their velocities along the contact normal are replaced by the momentum-weighted
+    common one (mass ~ volume). Modifies ``disp`` (K, 2) in place; returns the contacts made."""
+    contacts = 0
+    for _ in range(passes):
+        changed = False
+        for a in range(len(obstacles)):
+            for b in range(a + 1, len(obstacles)):
+                A, B = obstacles[a], obstacles[b]
+                nx, ny, gap = _contact(A, B)
+                va = disp[a, 0] * nx + disp[a, 1] * ny
+                vb = disp[b, 0] * nx + disp[b, 1] * ny
+                if va - vb <= max(gap, 0.0) + 1e-9:  # not approaching, or stops short of touching
+                    continue
+                ma, mb = A.mass_proxy, B.mass_proxy
+                # the free approach closes the gap; beyond it they move together
+                free = max(gap, 0.0)
+                frac = free / (va - vb)
+                va_f, vb_f = va * frac, vb * frac
+                common = (ma * (va - va_f) + mb * (vb - vb_f)) / (ma + mb)
+                disp[a, 0] += (va_f + common - va) * nx
+                disp[a, 1] += (va_f + common - va) * ny
+                disp[b, 0] += (vb_f + common - vb) * nx
+                disp[b, 1] += (vb_f + common - vb) * ny
+                contacts += 1
+                changed = True
+        if not changed:
+            break
+    return contacts
+
+
+def resolve_contacts(obstacles: list[Obstacle], iterations: int = 4) -> int:
+    """Remove residual overlaps by moving both bodies apart in inverse proportion to their mass,
+    so obstacles touch without interpenetrating. Returns the number of overlaps resolved."""
     contacts = 0
     for _ in range(iterations):
         any_c = False
         for a in range(len(obstacles)):
             for b in range(a + 1, len(obstacles)):
                 A, B = obstacles[a], obstacles[b]
-                d = math.hypot(B.x - A.x, B.y - A.y)
-                ang = math.atan2(B.y - A.y, B.x - A.x)
-                ra = float(A.radial_limit(np.array([ang]))[0])
-                rb = float(B.radial_limit(np.array([ang + math.pi]))[0])
-                overlap = ra + rb - d
-                if overlap <= 1e-6:
+                nx, ny, gap = _contact(A, B)
+                if gap >= -1e-6:
                     continue
                 any_c = True
                 contacts += 1
-                ux, uy = ((B.x - A.x) / d, (B.y - A.y) / d) if d > 1e-9 else (1.0, 0.0)
-                ma = A.mass_proxy * (1.0 + 1.0 / (1e-3 + moved[a]))
-                mb = B.mass_proxy * (1.0 + 1.0 / (1e-3 + moved[b]))
-                fa, fb = mb / (ma + mb), ma / (ma + mb)  # a resting body (static friction) barely gives way
-                A.x -= ux * overlap * fa
-                A.y -= uy * overlap * fa
-                B.x += ux * overlap * fb
-                B.y += uy * overlap * fb
+                ma, mb = A.mass_proxy, B.mass_proxy
+                fa, fb = mb / (ma + mb), ma / (ma + mb)
+                A.x += nx * gap * fa
+                A.y += ny * gap * fa
+                B.x -= nx * gap * fb
+                B.y -= ny * gap * fb
         if not any_c:
             break
     return contacts

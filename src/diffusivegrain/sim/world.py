@@ -12,7 +12,7 @@ import numpy as np
 
 from ..rig.actions import legs_for
 from .config import SimConfig
-from .obstacles import Obstacle, footprint_owner, resolve_contacts
+from .obstacles import Obstacle, collide, footprint_owner, resolve_contacts
 from .sand import SandBed
 
 BODY_LEG_OFFSETS = {  # body frame (x right, y forward), in units of (leg_x, leg_y)
@@ -189,11 +189,11 @@ class SimWorld:
                 slid |= slid_last[k]
                 disp[k, 0] += sx
                 disp[k, 1] += sy
-            step = np.hypot(disp[:, 0], disp[:, 1])
+            hit = collide(self.obstacles, disp)
             for k, ob in enumerate(self.obstacles):
                 ob.x = float(np.clip(ob.x + disp[k, 0], ob.radius, self.cfg.tank_mm[0] - ob.radius))
                 ob.y = float(np.clip(ob.y + disp[k, 1], ob.radius, self.cfg.tank_mm[1] - ob.radius))
-            if resolve_contacts(self.obstacles, step[: len(self.obstacles)]):
+            if resolve_contacts(self.obstacles) or hit:
                 slid_last = [True] * len(self.obstacles)
             if slid:
                 self.sand.seed_unstable()
@@ -244,9 +244,14 @@ class SimWorld:
         return hits
 
     def push_obstacle(self, k: int, heading: float, dist: float) -> None:
-        ob = self.obstacles[k]
-        ob.x = float(np.clip(ob.x - dist * math.cos(heading), ob.radius, self.cfg.tank_mm[0] - ob.radius))
-        ob.y = float(np.clip(ob.y - dist * math.sin(heading), ob.radius, self.cfg.tank_mm[1] - ob.radius))
+        """The leg knocks obstacle k backward; bodies in the way share the push."""
+        disp = np.zeros((len(self.obstacles), 2))
+        disp[k] = (-dist * math.cos(heading), -dist * math.sin(heading))
+        collide(self.obstacles, disp)
+        for ob, (ddx, ddy) in zip(self.obstacles, disp):
+            ob.x = float(np.clip(ob.x + ddx, ob.radius, self.cfg.tank_mm[0] - ob.radius))
+            ob.y = float(np.clip(ob.y + ddy, ob.radius, self.cfg.tank_mm[1] - ob.radius))
+        resolve_contacts(self.obstacles)
 
     # --- actuators ------------------------------------------------------------------------
     def leg_positions(self, pose: Pose, legs: tuple[str, ...], spacing_x: float, spacing_y: float):
