@@ -166,7 +166,7 @@ class SimWorld:
         support, and collide."""
         self.sand.seed_unstable()
         if not self.obstacles:
-            it, moved, _ = self.sand.relax()
+            it, moved, _ = self.sand.relax(max_iters=max_chunks * SETTLE_CHUNK)
             return it, moved
         total_it, total_moved = 0, 0.0
         owner = counts = None
