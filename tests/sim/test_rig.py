@@ -83,3 +83,23 @@ def test_robot_state_change_follows_the_paper_ordering(rig):
         assert fwd[a] < 0.25 * fwd["AF"] and yaw[a] < 0.5 * min(yaw["LP"], yaw["RP"])
     for a in ("LP", "RP"):
         assert fwd[a] < 0.5 * fwd["AF"]
+
+
+def test_leg_on_an_obstacle_in_the_danger_zone_stalls_or_flips(rig):
+    free = robot_change(rig, "AF", 1)[0]
+    # a hemisphere right under the front-left leg's sweep, straight ahead of the heading
+    rig.reset(TrialSetup("robot", 20.0, (ObstacleSpec(232.5, 280.0, radius_mm=22.0),), 0.0, (300.0, 200.0), 1))
+    before = rig.world.robot.as_list()
+    res = rig.execute(ActionCommand("AF"))
+    assert any(e.startswith("leg_obstacle_contact:LF") for e in res.events)
+    assert "stall" in res.events or "flip" in res.events
+    moved = math.hypot(rig.world.robot.x - before[0], rig.world.robot.y - before[1])
+    assert moved < 0.75 * free  # the stalled interaction does not advance the body
+
+
+def test_robot_leaving_the_tank_is_an_event(rig):
+    rig.reset(TrialSetup("robot", 20.0, (), 0.0, (300.0, 520.0), 1))
+    events = []
+    for _ in range(6):
+        events += rig.execute(ActionCommand("AF")).events
+    assert "out_of_tank" in events
