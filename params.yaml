@@ -178,14 +178,15 @@ sizes:
     sim: {}
     augment: {}
     convert: {resolution: 96}
-    train_env:
+    train_env:       # x0 (sample) prediction + L1: clean, sparse changes (epsilon + MSE gave noise)
       unet: {base_channels: 8, num_res_blocks: 1}
-      train: {epochs: 8, batch_size: 16, lr: 5.0e-4}
-      eval: {every: 4}
-    train_robot:
+      diffusion: {prediction_type: sample, loss: l1}
+      train: {epochs: 30, batch_size: 4, lr: 5.0e-4}
+      eval: {every: 10}
+    train_robot:     # 6 epochs x 9 batches of 16 was 54 optimiser steps: far too few
       unet: {base_channels: 8}
-      train: {epochs: 6, batch_size: 16, lr: 1.0e-3}
-      eval: {every: 3}
+      train: {epochs: 30, batch_size: 4, lr: 1.0e-3}
+      eval: {every: 5}
     capture:
       protocols:
         pre_spacing: {repeats: 3, lone_trials: 3, directions: [fore_aft, lateral, fore_aft_up]}

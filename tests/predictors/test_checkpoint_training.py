@@ -126,3 +126,31 @@ def test_torchrun_ddp_two_cpu_processes(tmp_path):
     a, b = torch.load(tmp_path / "rank0.pt"), torch.load(tmp_path / "rank1.pt")
     assert all(torch.equal(a[k], b[k]) for k in a)  # DDP keeps replicas in sync
     assert (tmp_path / "model.pt").exists() and load_checkpoint(tmp_path / "model.pt")["epoch"] == 2
+
+
+def test_hflip_mirrors_state_action_target_together():
+    from diffusivegrain.predictors.training import _hflip
+
+    torch.manual_seed(0)
+    x = torch.arange(2 * 5 * 4 * 6, dtype=torch.float32).reshape(2 * 5, 1, 4, 6)
+    b = {"state": x, "action": x.repeat(1, 3, 1, 1) + 1, "target": -x, "action_id": torch.arange(10)}
+    out = _hflip(b)
+    flipped = [not torch.equal(out["state"][i], x[i]) for i in range(10)]
+    assert any(flipped) and not all(flipped)
+    for i, f in enumerate(flipped):
+        ref = (lambda v: v.flip(-1)) if f else (lambda v: v)
+        assert torch.equal(out["action"][i], ref(b["action"][i])) and torch.equal(out["target"][i], ref(b["target"][i]))
+    assert torch.equal(out["action_id"], b["action_id"])
+
+
+def test_fit_with_hflip_resumes_bit_identically(tmp_path, robot_ds):
+    torch.manual_seed(0)
+    ref = tiny_robot()
+    fit(ref, robot_ds, None, tmp_path / "ref", "h", _cfg(epochs=2, hflip=True, num_threads=1))
+    torch.manual_seed(0)
+    a = tiny_robot()
+    fit(a, robot_ds, None, tmp_path / "run", "h", _cfg(epochs=2, hflip=True, num_threads=1), stop_after_epochs=1)
+    b = tiny_robot()
+    fit(b, robot_ds, None, tmp_path / "run", "h", _cfg(epochs=2, hflip=True, num_threads=1))
+    for k, v in ref.state_dict().items():
+        assert torch.allclose(v, b.state_dict()[k], atol=1e-6), k

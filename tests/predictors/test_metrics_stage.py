@@ -51,6 +51,23 @@ def test_robot_metrics_and_baselines(robot_ds):
     assert m["val_robot_pos_err_cm_nochange"] > 0.5
     assert m["val_robot_pos_err_cm_meandisp"] < m["val_robot_pos_err_cm_nochange"]
     assert "val_robot_heading_err_deg_meandisp" in m
+    assert m["val_robot_n"] > 0 and m["val_robot_missed"] == 0.0
+
+
+class _NoRobot(Oracle):
+    """Every prediction is the flat sand: no robot in any predicted image."""
+
+    def predict_normalized(self, s, a, **_):
+        return torch.full_like(s, float(self.base.normalizer.state_to_norm(0.0)))
+
+
+def test_robot_metrics_scores_model_and_baselines_on_the_same_items(robot_ds):
+    base = tiny_robot()
+    means = mean_displacement_per_action(robot_ds, blob_poses, MM_PER_PX, base.normalizer)
+    m = robot_metrics(_NoRobot(base, robot_ds), robot_ds, blob_poses, MM_PER_PX, means, n_samples=8)
+    # a model that never shows the robot gets no free baseline comparison: all means are over no items
+    assert m["val_robot_missed"] == 1.0 and m["val_robot_n"] == 0.0
+    assert np.isnan(m["val_robot_pos_err_cm"]) and np.isnan(m["val_robot_pos_err_cm_nochange"])
 
 
 def test_figures(env_ds, tmp_path):

@@ -136,8 +136,9 @@ def robot_metrics(predictor: Predictor, val_ds: Dataset, poses_fn: PosesFn, mm_p
                   batch_size: int = 16) -> dict[str, float]:
     """f_r robot position (cm) and heading (deg) errors, with no-change and mean-displacement baselines.
 
-    Items whose label image has no detectable robot are skipped; a prediction with no robot
-    counts in ``val_robot_missed``.
+    Items whose label image or I_t shows no robot are skipped; a prediction with no robot counts in
+    ``val_robot_missed`` and is left out of the model's and the baselines' means alike, so all
+    three are averaged over the same items (``val_robot_n``).
     """
     items = _items(val_ds, n_samples)
     s, a, t = _stack(items, "state"), _stack(items, "action"), _stack(items, "target")
@@ -148,22 +149,24 @@ def robot_metrics(predictor: Predictor, val_ds: Dataset, poses_fn: PosesFn, mm_p
     errs: dict[str, list[tuple[float, float]]] = {"": [], "_nochange": [], "_meandisp": []}
     missed, n = 0, 0
     for i, it in enumerate(items):
+        # Model and baselines are scored on the same items: the label and I_t must show the robot
+        # (else neither baseline exists), and an item whose prediction shows no robot counts as
+        # missed and is left out of all three means.
         q = _robot_pose(poses_fn, label[i], mm_per_px)
-        if q is None:
+        p0 = _robot_pose(poses_fn, same[i], mm_per_px)
+        if q is None or p0 is None:
             continue
         n += 1
-        p0 = _robot_pose(poses_fn, same[i], mm_per_px)
         e = _pose_err(_robot_pose(poses_fn, pred[i], mm_per_px), q)
         if e is None:
             missed += 1
-        else:
-            errs[""].append(e)
-        if p0 is not None:
-            errs["_nochange"].append(_pose_err(p0, q))
-            if action_means is not None:
-                d = action_means.get(int(it["action_id"]), np.zeros(3))
-                errs["_meandisp"].append(_pose_err(_apply_body_delta(p0, d), q))
-    out: dict[str, float] = {"val_robot_missed": missed / max(n, 1)}
+            continue
+        errs[""].append(e)
+        errs["_nochange"].append(_pose_err(p0, q))
+        if action_means is not None:
+            d = action_means.get(int(it["action_id"]), np.zeros(3))
+            errs["_meandisp"].append(_pose_err(_apply_body_delta(p0, d), q))
+    out: dict[str, float] = {"val_robot_missed": missed / max(n, 1), "val_robot_n": float(len(errs[""]))}
     for suf, v in errs.items():
         if suf == "_meandisp" and action_means is None:
             continue

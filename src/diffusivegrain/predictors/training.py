@@ -88,6 +88,11 @@ class TrainConfig:
     max_train_batches: int | None = None  # cap per epoch (smoke runs)
     max_val_batches: int | None = None
     device: str | None = None  # None: detect
+    # Mirror a random half of each batch left-right (tank x -> -x): state, action and target
+    # together. Valid because the incline runs along the image rows (y) and the action image is
+    # drawn geometrically, so a mirrored sample is another physically possible sample.
+    hflip: bool = False
+    num_threads: int | None = None  # torch intra-op threads (CPU); None: torch's default
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "TrainConfig":
@@ -106,6 +111,22 @@ EpochHook = Callable[[Predictor, int, bool], dict[str, float]]
 
 def _to(batch: dict, device: torch.device) -> dict:
     return {k: (v.to(device, non_blocking=True) if torch.is_tensor(v) else v) for k, v in batch.items()}
+
+
+_FLIP_KEYS = ("state", "action", "target")
+
+
+def _hflip(batch: dict) -> dict:
+    """Mirror a random half of the batch along the image columns (uses the global RNG)."""
+    m = torch.rand(batch["state"].shape[0], device=batch["state"].device) < 0.5
+    if not bool(m.any()):
+        return batch
+    out = dict(batch)
+    for k in _FLIP_KEYS:
+        if k in out and torch.is_tensor(out[k]) and out[k].ndim == 4:
+            v = out[k]
+            out[k] = torch.where(m.view(-1, 1, 1, 1), v.flip(-1), v)
+    return out
 
 
 def _mean_loss(model, loader, device, amp: bool, max_batches: int | None, dist_info: DistInfo) -> float:
@@ -147,6 +168,8 @@ def fit(
     device = di.device
     run_dir = Path(run_dir)
     use_amp = bool(cfg.amp and device.type == "cuda")
+    if cfg.num_threads:
+        torch.set_num_threads(int(cfg.num_threads))
     predictor.to(device)
     opt = torch.optim.AdamW(predictor.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     scaler = torch.amp.GradScaler("cuda", enabled=use_amp)
@@ -201,6 +224,8 @@ def fit(
             if cfg.max_train_batches is not None and i >= cfg.max_train_batches:
                 break
             batch = _to(batch, device)
+            if cfg.hflip:
+                batch = _hflip(batch)
             with torch.autocast(device_type=device.type, dtype=torch.float16, enabled=use_amp):
                 loss = model(batch)
             if not torch.isfinite(loss):
