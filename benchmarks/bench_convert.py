@@ -53,7 +53,7 @@ def main() -> None:
         raw.mkdir()
         (raw / a.dataset).mkdir()
         for p in paths:
-            os.symlink(p, raw / a.dataset / p.name)
+            os.symlink(p.resolve(), raw / a.dataset / p.name)
         import json
         (raw / "manifest.json").write_text(json.dumps({"protocols": {a.dataset: [p.name for p in paths]}}))
         rows = {}

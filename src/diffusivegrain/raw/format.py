@@ -28,15 +28,21 @@ def _schemas() -> dict:
     return json.loads(text)
 
 
+@lru_cache(maxsize=None)
+def _validator(kind: str):
+    schema = _schemas()
+    sub = {"$ref": f"#/$defs/{kind}", "$defs": schema["$defs"]}
+    cls = jsonschema.validators.validator_for(schema)
+    cls.check_schema(sub)
+    return cls(sub)
+
+
 def validate_record(kind: str, record: dict, where: str) -> None:
     """Validate a ``trial``, ``calibration``, ``frame`` or ``step`` record against the JSON schema."""
-    schema = dict(_schemas())
-    sub = {"$ref": f"#/$defs/{kind}", "$defs": schema["$defs"]}
-    try:
-        jsonschema.validate(record, sub)
-    except jsonschema.ValidationError as e:
-        path = "/".join(str(p) for p in e.absolute_path) or "<root>"
-        raise RawFormatError(f"{where}: field '{path}': {e.message}") from None
+    err = jsonschema.exceptions.best_match(_validator(kind).iter_errors(record))
+    if err is not None:
+        path = "/".join(str(p) for p in err.absolute_path) or "<root>"
+        raise RawFormatError(f"{where}: field '{path}': {err.message}")
 
 
 def frame_name(index: int) -> str:
