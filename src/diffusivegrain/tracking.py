@@ -52,7 +52,7 @@ def stage_run(stage: str, size: str, params: dict | None = None, tags: dict | No
         "dvc.exp_name": os.environ.get("DVC_EXP_NAME", ""),
         **(tags or {}),
     }
-    with mlflow.start_run(run_name=f"{stage}-{size}", tags=all_tags) as run:
+    with mlflow.start_run(run_name=f"{stage}-{size}", tags=all_tags):
         if params:
             flat = {k: str(v)[:500] for k, v in _flatten(params).items()}
             items = list(flat.items())

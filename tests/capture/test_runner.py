@@ -1,6 +1,4 @@
 """Capture loop: atomic trials, resume, interruption, manifest."""
-import json
-import os
 import subprocess
 import sys
 import textwrap
@@ -8,7 +6,7 @@ import textwrap
 import pytest
 
 from diffusivegrain.capture import build_plan, run_capture
-from diffusivegrain.raw import RawTrial, iter_trials, load_manifest
+from diffusivegrain.raw import iter_trials, load_manifest
 from diffusivegrain.raw.format import INCOMPLETE_DIR
 from diffusivegrain.sim import SimConfig, SimRig
 

@@ -7,7 +7,6 @@ import json
 import cv2
 import h5py
 import numpy as np
-import pytest
 import torch
 
 from diffusivegrain.datasets import ACTION_IDS, ConvertConfig, DepthActionDataset, convert_dataset, normalizer_params

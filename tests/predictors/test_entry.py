@@ -1,12 +1,10 @@
 """pipeline/train_*.py through stage_main, with a stand-in for the issue-4 datasets module."""
-import subprocess
 import sys
 import types
 from pathlib import Path
 
 import h5py
 import numpy as np
-import pytest
 import yaml
 
 from diffusivegrain.predictors import load_predictor

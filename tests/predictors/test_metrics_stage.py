@@ -8,7 +8,7 @@ from diffusivegrain.predictors.metrics import (env_metrics, match_obstacles, mea
 from diffusivegrain.predictors.stages import figure_rows, run_stage
 
 from .common import tiny_env, tiny_robot
-from .synthetic import MM_PER_PX, NORM, SyntheticDataset, blob_poses
+from .synthetic import MM_PER_PX, SyntheticDataset, blob_poses
 
 
 class Oracle(torch.nn.Module):

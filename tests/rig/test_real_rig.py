@@ -3,15 +3,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
-from pathlib import Path
 
 import pytest
 import yaml
 
 from diffusivegrain.capture import build_plan, run_capture
 from diffusivegrain.capture.runner import capture_trial
-from diffusivegrain.raw import RawTrial, iter_trials
+from diffusivegrain.raw import iter_trials
 from diffusivegrain.raw.format import INCOMPLETE_DIR
 from diffusivegrain.rig import real_rig
 from diffusivegrain.rig.base import ActionCommand, ObstacleSpec, TrialSetup
@@ -20,7 +18,7 @@ from diffusivegrain.rig.errors import (
     CameraTimeoutError, DevicePortError, DeviceProtocolError, DeviceTimeoutError, GantryAlarmError, OperatorAbort,
     ServoFaultError,
 )
-from diffusivegrain.rig.real_rig import RealRig, real_rig_config_from_params, real_rig_from_params
+from diffusivegrain.rig.real_rig import RealRig, real_rig_config_from_params
 
 from .conftest import auto_confirm
 

@@ -226,11 +226,6 @@ class SandBed:
     def volume_mm3(self) -> float:
         return float(self.h.sum() * self.dx * self.dx)
 
-    def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
-        x = (np.arange(self.nx) + 0.5) * self.dx
-        y = (np.arange(self.ny) + 0.5) * self.dx
-        return x, y
-
     def seed_unstable(self) -> None:
         """Mark cells steeper than the angle of maximum stability as flowing."""
         self.flowing |= steepness_seed(self.h, self.tan_start, self.sin_phi, self.cos_phi, self.dx)

@@ -10,7 +10,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..rig.actions import legs_for
 from .config import SimConfig
 from .obstacles import Obstacle, collide, footprint_owner, resolve_contacts
 from .sand import SandBed
