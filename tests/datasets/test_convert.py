@@ -9,7 +9,8 @@ import h5py
 import numpy as np
 import torch
 
-from diffusivegrain.datasets import ACTION_IDS, ConvertConfig, DepthActionDataset, convert_dataset, normalizer_params
+from diffusivegrain.geometry import ACTION_IDS
+from diffusivegrain.datasets import ConvertConfig, DepthActionDataset, convert_dataset, normalizer_params
 from diffusivegrain.datasets.convert import split_trials
 from diffusivegrain.raw import RawTrial
 from diffusivegrain.vision import TankGrid, height_map

@@ -11,15 +11,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
+from ..geometry import ROBOT_ACTIONS, match, wrap_angle
 from ..raw import RawTrial, iter_trials
+from ..reporting import paper_reference
 from ..vision import TankGrid, detect, height_map
 
 # Paper values shown beside ours (Sec. 3 text; per-action fore-aft from the authors' draft plot data).
-PAPER_FORE_AFT_RATIO = {0: 0.42, 2: 0.67}
-PAPER_ROBOT_FORE_AFT_CM = {"AF": 2.61, "RP": 0.62, "LP": 0.59, "FP": 0.26, "LFE": 0.16, "RFE": 0.15}
-ACTIONS = ("LFE", "RFE", "LP", "RP", "FP", "AF")
+_FIG3 = paper_reference()["fig3"]
+PAPER_FORE_AFT_RATIO = {int(g): float(v) for g, v in _FIG3["fore_aft_ratio"]["by_gap_cm"].items()}
+PAPER_ROBOT_FORE_AFT_CM = {a: float(_FIG3["robot_fore_aft_cm"][a]) for a in ROBOT_ACTIONS}
+ACTIONS = tuple(ROBOT_ACTIONS)
+MATCH_GATE_MM = 300.0
 
 
 def _states(trial: RawTrial, frame: int, grid: TankGrid):
@@ -27,11 +30,8 @@ def _states(trial: RawTrial, frame: int, grid: TankGrid):
 
 
 def _match(before: list, after: list) -> dict[int, int]:
-    if not before or not after:
-        return {}
-    cost = np.array([[math.hypot(a[0] - b[0], a[1] - b[1]) for b in after] for a in before])
-    rows, cols = linear_sum_assignment(cost)
-    return dict(zip(rows.tolist(), cols.tolist()))
+    """Identity of each obstacle across one action (gate wide enough for the lone displacement)."""
+    return {i: j for i, j, _ in match(before, after, MATCH_GATE_MM)}
 
 
 @dataclass
@@ -116,7 +116,7 @@ def robot_state_changes(raw_root: Path, grid: TankGrid, trial_ids: list[str] | N
                     continue
                 dx, dy = b[0] - a[0], b[1] - a[1]
                 c, sn = math.cos(a[2]), math.sin(a[2])
-                dphi = math.degrees(math.atan2(math.sin(b[2] - a[2]), math.cos(b[2] - a[2])))
+                dphi = math.degrees(wrap_angle(b[2] - a[2]))
                 per[s["action"]][f"fore_aft_mm_{tag}"].append(dx * c + dy * sn)
                 per[s["action"]][f"lateral_mm_{tag}"].append(dx * sn - dy * c)
                 per[s["action"]][f"dphi_deg_{tag}"].append(dphi)

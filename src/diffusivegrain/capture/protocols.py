@@ -13,11 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from ..rig.actions import ROBOT_ACTIONS
+from ..geometry import ROBOT_ACTIONS, TANK_MM
 from ..rig.base import ActionCommand, ObstacleSpec, TrialSetup
 
 PROTOCOLS = ("pre_spacing", "pre_robot", "manipulator", "robot", "experiment")
-TANK = (600.0, 600.0)
 
 
 class ProtocolError(ValueError):

@@ -20,7 +20,7 @@ import numpy as np
 from .. import __version__
 from ..raw import RawTrial, TrialWriter
 from ..raw.format import MANIFEST_FILE, RawFormatError
-from ..rig.actions import legs_for
+from ..geometry import legs_for
 from ..rig.base import Rig
 from ..utils.atomic import write_json_atomic
 from .protocols import TrialSpec

@@ -13,15 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..rig.actions import LEGS, MANIPULATOR_LEG_GROUPS, ROBOT_ACTIONS, legs_for
+from ..geometry import leg_hubs
 from ..vision.grid import TankGrid
-
-# Action ids shared with the predictors: robot 0..5, manipulator leg groups 6..8.
-ACTION_IDS: dict[str, int] = {**{a: i for i, a in enumerate(ROBOT_ACTIONS)},
-                              **{g: 6 + i for i, g in enumerate(MANIPULATOR_LEG_GROUPS)}}
-
-ROBOT_LEG_OFFSETS_MM = {"LF": (-67.5, 60.0), "RF": (67.5, 60.0), "LH": (-67.5, -60.0), "RH": (67.5, -60.0)}
-MANIPULATOR_LEG_OFFSETS_MM = {"LF": (-75.0, 0.0), "RF": (75.0, 0.0)}
 
 
 @dataclass(frozen=True)
@@ -34,25 +27,6 @@ class ActionImageSpec:
         return {"effective_length_mm": self.effective_length_mm, "width_mm": self.width_mm,
                 "ahead_mm": self.ahead_mm, "colour": "blue (entry, ahead of hub) -> red (exit, behind)",
                 "channels": "RGB", "background": "black"}
-
-
-def leg_hubs(kind: str, pose: tuple[float, float, float], action: str) -> list[tuple[float, float]]:
-    """Tank-frame hub positions (mm) of the legs an action drives.
-
-    ``pose`` is the robot's (x, y, phi) or the manipulator bar's centre and heading; body frame is
-    x right, y forward, heading phi from +x (as in ``sim.world.Pose``).
-    """
-    x, y, phi = pose
-    fx, fy = math.cos(phi), math.sin(phi)
-    rx, ry = fy, -fx
-    offsets = ROBOT_LEG_OFFSETS_MM if kind == "robot" else MANIPULATOR_LEG_OFFSETS_MM
-    out = []
-    for leg in legs_for(action):
-        if leg not in offsets:
-            raise ValueError(f"leg {leg!r} of action {action!r} has no {kind} offset (legs: {LEGS})")
-        bx, by = offsets[leg]
-        out.append((x + bx * rx + by * fx, y + bx * ry + by * fy))
-    return out
 
 
 def render_action(grid: TankGrid, hubs: list[tuple[float, float]], heading: float,

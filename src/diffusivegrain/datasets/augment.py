@@ -18,7 +18,8 @@ import h5py
 import numpy as np
 
 from ..vision.grid import TankGrid
-from .action_image import ActionImageSpec, leg_hubs, render_action
+from ..geometry import leg_hubs
+from .action_image import ActionImageSpec, render_action
 from .h5io import MAX_OBSTACLES, H5Writer
 
 

@@ -24,7 +24,8 @@ from ..raw import RawFormatError, RawTrial, load_manifest
 from ..raw.format import CALIBRATION_FILE, FRAMES_FILE, STEPS_FILE, TRIAL_FILE
 from ..vision import TankGrid, VisionConfig, detect, height_map
 from ..vision.evaluate import PoseErrors
-from .action_image import ACTION_IDS, ActionImageSpec, action_image
+from ..geometry import ACTION_IDS
+from .action_image import ActionImageSpec, action_image
 from .h5io import MAX_OBSTACLES, SCHEMA_VERSION, H5Writer
 
 DATASETS = ("manipulator", "robot", "experiment")

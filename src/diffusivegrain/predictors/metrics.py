@@ -17,15 +17,11 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from ..vision.evaluate import match
+from ..geometry import apply_pose_delta, match, pose_delta, wrap_angle
 from .base import Predictor
 from .normalizer import Normalizer
 
 PosesFn = Callable[[np.ndarray, float], dict[str, Any]]
-
-
-def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
 def track_obstacles(ref: list, dets: list, gate_mm: float) -> tuple[list[np.ndarray | None], int]:
@@ -130,18 +126,6 @@ def _robot_pose(poses_fn: PosesFn, img: np.ndarray, mm_per_px: float):
     return None if r is None else np.asarray(r, float)
 
 
-def _body_delta(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
-    """Pose change in the robot's frame at p0: (forward-ish dx, dy, dphi)."""
-    c, s = math.cos(p0[2]), math.sin(p0[2])
-    dx, dy = p1[0] - p0[0], p1[1] - p0[1]
-    return np.array([c * dx + s * dy, -s * dx + c * dy, float(wrap_angle(p1[2] - p0[2]))])
-
-
-def _apply_body_delta(p0: np.ndarray, d: np.ndarray) -> np.ndarray:
-    c, s = math.cos(p0[2]), math.sin(p0[2])
-    return np.array([p0[0] + c * d[0] - s * d[1], p0[1] + s * d[0] + c * d[1], float(wrap_angle(p0[2] + d[2]))])
-
-
 def mean_displacement_per_action(train_ds: Dataset, poses_fn: PosesFn, mm_per_px: float,
                                  normalizer: Normalizer, n_samples: int | None = 512) -> dict[int, np.ndarray]:
     """Baseline fit: per action_id, the mean robot-frame pose change (mm, mm, rad) over train items."""
@@ -151,7 +135,7 @@ def mean_displacement_per_action(train_ds: Dataset, poses_fn: PosesFn, mm_per_px
         p0 = _robot_pose(poses_fn, normalizer.state_from_norm(s)[0].numpy(), mm_per_px)
         p1 = _robot_pose(poses_fn, _label_mm(normalizer, s, torch.as_tensor(it["target"]))[0].numpy(), mm_per_px)
         if p0 is not None and p1 is not None:
-            acc[int(it["action_id"])].append(_body_delta(p0, p1))
+            acc[int(it["action_id"])].append(pose_delta(p0, p1))
     out = {}
     for k, v in acc.items():
         v = np.stack(v)
@@ -200,7 +184,7 @@ def robot_metrics(predictor: Predictor, val_ds: Dataset, poses_fn: PosesFn, mm_p
         errs["_nochange"].append(_pose_err(p0, q))
         if action_means is not None:
             d = action_means.get(int(it["action_id"]), np.zeros(3))
-            errs["_meandisp"].append(_pose_err(_apply_body_delta(p0, d), q))
+            errs["_meandisp"].append(_pose_err(apply_pose_delta(p0, d), q))
     out: dict[str, float] = {"val_robot_missed": missed / max(n, 1), "val_robot_n": float(len(errs[""]))}
     for suf, v in errs.items():
         if suf == "_meandisp" and action_means is None:

@@ -1,5 +1,5 @@
 """Rig interface, actions and calibration; real device drivers live in submodules."""
-from .actions import ACTION_IDS, LEGS, MANIPULATOR_LEG_GROUPS, ROBOT_ACTIONS, legs_for
+from ..geometry import ACTION_IDS, LEGS, MANIPULATOR_LEG_GROUPS, ROBOT_ACTIONS, legs_for
 from .base import (
     ActionCommand,
     ActionResult,

@@ -5,7 +5,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable
 
-from .actions import LEG_SPEED_RAD_S, LEGS
+from ..geometry import LEG_SPEED_RAD_S, LEGS
 from .lss import BROADCAST_ID, LSSBus, LSSBusConfig, RotationReport, ServoHealth
 from .transport import Clock, SerialLike
 

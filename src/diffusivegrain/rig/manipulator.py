@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
-from .actions import MANIPULATOR_LEG_GROUPS, legs_for
+from ..geometry import MANIPULATOR_LEG_GROUPS, legs_for
 from .grbl import GrblClient, GrblConfig, GrblStatus
 from .legs import LegConfig, LegSet, LegSetConfig
 from .lss import LSSBusConfig, RotationReport

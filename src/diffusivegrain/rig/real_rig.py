@@ -69,7 +69,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from .. import __version__
-from .actions import LEG_SPEED_RAD_S, MANIPULATOR_LEG_GROUPS, ROBOT_ACTIONS, legs_for
+from ..geometry import LEG_SPEED_RAD_S, MANIPULATOR_LEG_GROUPS, ROBOT_ACTIONS, legs_for
 from .base import (
     ActionCommand, ActionResult, DepthFrame, DeviceAlreadyConnectedError, DeviceNotConnectedError, Rig, RigError,
     TrialSetup,

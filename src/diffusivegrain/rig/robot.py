@@ -4,7 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
-from .actions import LEGS, ROBOT_ACTIONS, legs_for
+from ..geometry import LEGS, ROBOT_ACTIONS, legs_for
 from .legs import LegConfig, LegSet, LegSetConfig
 from .lss import LSSBusConfig, RotationReport
 from .transport import Clock, SerialLike

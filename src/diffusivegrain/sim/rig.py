@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..rig.actions import MANIPULATOR_LEG_GROUPS, ROBOT_ACTIONS, ROTATION_S, legs_for
+from ..geometry import MANIPULATOR_LEG_GROUPS, ROBOT_ACTIONS, ROTATION_S, legs_for
 from ..rig.base import ActionCommand, ActionResult, DepthFrame, DeviceNotConnectedError, Rig, TrialSetup
 from ..rig.calibration import CameraCalibration
 from .camera import DepthCamera

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..geometry import DANGER_HALF_ANGLE, body_to_tank, wrap_angle
 from .config import SimConfig
 from .obstacles import Obstacle, collide, resolve_contacts, rock_map
 from .sand import SandBed, fit_plane
@@ -17,7 +18,6 @@ from .sand import SandBed, fit_plane
 BODY_LEG_OFFSETS = {  # body frame (x right, y forward), in units of (leg_x, leg_y)
     "LF": (-1.0, 1.0), "RF": (1.0, 1.0), "LH": (-1.0, -1.0), "RH": (1.0, -1.0),
 }
-DANGER_HALF_ANGLE = math.pi / 4  # paper Sec. 4.4, beta = pi/4
 SETTLE_CHUNK = 24  # flow iterations between obstacle updates
 
 
@@ -29,9 +29,7 @@ class Pose:
 
     def to_world(self, bx: float, by: float) -> tuple[float, float]:
         """Body-frame (x right, y forward) -> tank frame."""
-        fx, fy = math.cos(self.phi), math.sin(self.phi)  # forward
-        rx, ry = fy, -fx  # right
-        return self.x + bx * rx + by * fx, self.y + bx * ry + by * fy
+        return body_to_tank((self.x, self.y, self.phi), bx, by)
 
     def as_list(self) -> list[float]:
         return [self.x, self.y, self.phi]
@@ -288,7 +286,7 @@ class SimWorld:
                 ob = self.obstacles[k]
                 events.append(f"leg_obstacle_contact:{leg}:{k}")
                 bearing = math.atan2(ob.y - pose.y, ob.x - pose.x)
-                delta = math.atan2(math.sin(bearing - pose.phi), math.cos(bearing - pose.phi))
+                delta = wrap_angle(bearing - pose.phi)
                 if abs(delta) <= DANGER_HALF_ANGLE and leg in ("LF", "RF"):
                     if ob.peak_height >= 0.8 * self.cfg.leg.radius_mm:
                         events.append("flip")

@@ -10,30 +10,13 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
+from ..geometry import MANIPULATOR_LEG_OFFSETS_MM, ROBOT_LEG_OFFSETS_MM, body_to_tank, match, wrap_angle
 from .poses import SceneState
 
 MATCH_MM = 40.0  # a detection further than this from every true centre is a false detection
 TOUCH_MM = 6.0  # surface gap under which two obstacles count as touching
 NEAR_BODY_MM = 60.0  # true centre within this of the robot / manipulator legs counts as "next to it"
-
-
-def wrap_angle(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
-def match(pred: list[tuple[float, float]], true: list[tuple[float, float]], max_mm: float = MATCH_MM):
-    """Hungarian matching -> list of (pred index, true index, distance) within ``max_mm``.
-
-    Costs are capped at 10 ``max_mm`` for the assignment, so a far, unmatchable pair cannot
-    trade away a match inside the gate."""
-    if not pred or not true:
-        return []
-    p, q = np.asarray(pred, float).reshape(-1, 2), np.asarray(true, float).reshape(-1, 2)
-    cost = np.linalg.norm(p[:, None] - q[None], axis=-1)
-    r, c = linear_sum_assignment(np.minimum(cost, 10 * max_mm))
-    return [(int(i), int(j), float(cost[i, j])) for i, j in zip(r, c) if cost[i, j] <= max_mm]
 
 
 def _hard_flags(gt: dict, body_pts: list[tuple[float, float]]) -> list[bool]:
@@ -53,16 +36,14 @@ def body_points(gt: dict) -> list[tuple[float, float]]:
     """Points on the robot / manipulator (centre and legs) from a ground-truth record."""
     pts: list[tuple[float, float]] = []
     if gt.get("robot"):
-        x, y, phi = gt["robot"]
-        f, r = (math.cos(phi), math.sin(phi)), (math.sin(phi), -math.cos(phi))
-        pts.append((x, y))
-        for bx, by in ((-67.5, 60), (67.5, 60), (-67.5, -60), (67.5, -60)):
-            pts.append((x + bx * r[0] + by * f[0], y + bx * r[1] + by * f[1]))
+        pose = gt["robot"]
+        pts.append((pose[0], pose[1]))
+        pts += [body_to_tank(pose, bx, by) for bx, by in ROBOT_LEG_OFFSETS_MM.values()]
     if gt.get("manipulator"):
-        x, y, phi = gt["manipulator"]
-        r = (math.sin(phi), -math.cos(phi))
-        if y < 1000:  # parked beyond the view otherwise
-            pts += [(x + s * r[0], y + s * r[1]) for s in (-75.0, 0.0, 75.0)]
+        pose = gt["manipulator"]
+        if pose[1] < 1000:  # parked beyond the view otherwise
+            pts.append((pose[0], pose[1]))
+            pts += [body_to_tank(pose, bx, by) for bx, by in MANIPULATOR_LEG_OFFSETS_MM.values()]
     return pts
 
 
@@ -91,7 +72,7 @@ class PoseErrors:
         true = [(obs[k]["x"], obs[k]["y"]) for k in keep]
         hard_all = _hard_flags(gt, body_points(gt))
         hard = [hard_all[k] for k in keep]
-        m = match(state.obstacles, true)
+        m = match(state.obstacles, true, MATCH_MM)
         for _, j, d in m:
             self.obstacle_mm.append(d)
             if hard[j]:
