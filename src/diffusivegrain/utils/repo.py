@@ -39,3 +39,8 @@ def git_sha() -> str:
         ).stdout.strip()
     except (subprocess.CalledProcessError, FileNotFoundError):
         return "unknown"
+
+
+def reports_dir(params: dict) -> Path:
+    """Where a stage writes its reports: ``reports/<size>/``, so one size never overwrites another's."""
+    return Path("reports") / str(params["size"])
