@@ -8,11 +8,13 @@ stages:
       - src/diffusivegrain/raw
     params:
       - size
-      - sim
-      - sizes.${size}.sim
-      - rig.type
-      - capture
-      - sizes.${size}.capture
+      - params_stages.yaml:
+          - sim
+          - rig
+          - capture
+      - params_sizes.yaml:
+          - sizes.${size}.sim
+          - sizes.${size}.capture
     outs:
       - raw:
           persist: true   # resumes: trials already complete are kept and skipped
@@ -25,7 +27,8 @@ stages:
       - src/diffusivegrain/vision
       - raw
     params:
-      - preexperiments
+      - params_stages.yaml:
+          - preexperiments
     outs:
       - reports/fig3_pre_experiments.png:
           cache: false
@@ -42,8 +45,10 @@ stages:
       - src/diffusivegrain/raw
       - raw
     params:
-      - convert
-      - sizes.${size}.convert
+      - params_stages.yaml:
+          - convert
+      - params_sizes.yaml:
+          - sizes.${size}.convert
     outs:
       - processed/manipulator.h5
       - processed/robot.h5
@@ -59,8 +64,10 @@ stages:
       - src/diffusivegrain/datasets
       - processed/robot.h5
     params:
-      - augment
-      - sizes.${size}.augment
+      - params_stages.yaml:
+          - augment
+      - params_sizes.yaml:
+          - sizes.${size}.augment
     outs:
       - processed/robot_augmented.h5
       - reports/fig_augmentation.png:
@@ -73,8 +80,10 @@ stages:
       - src/diffusivegrain/predictors
       - processed/manipulator.h5
     params:
-      - train_env
-      - sizes.${size}.train_env
+      - params_stages.yaml:
+          - train_env
+      - params_sizes.yaml:
+          - sizes.${size}.train_env
     outs:
       - models/env:
           persist: true   # resumes from the latest checkpoint after an interruption
@@ -86,8 +95,10 @@ stages:
       - src/diffusivegrain/predictors
       - processed/robot_augmented.h5
     params:
-      - train_robot
-      - sizes.${size}.train_robot
+      - params_stages.yaml:
+          - train_robot
+      - params_sizes.yaml:
+          - sizes.${size}.train_robot
     outs:
       - models/robot:
           persist: true

@@ -1,52 +1,470 @@
-"""params.yaml: one section per stage, plus per-size overrides.
+"""Pipeline parameters: one typed schema, checked once at load.
 
-``size`` picks one of ``sizes.paper | sizes.default | sizes.smoke``; its entries are deep-merged
-over the stage sections. Switch with ``dvc exp run -S size=paper`` (or edit ``size:``).
+The params are the top-level keys of three files side by side (a key may live in one only):
+``params.yaml`` (the ``size`` selector alone, so ``dvc exp run -S size=smoke`` edits one line),
+``params_stages.yaml`` (one section per stage) and ``params_sizes.yaml`` (``sizes.<size>``: overrides
+deep-merged over the sections). :func:`load_params` merges the chosen size and validates the result
+against :class:`Params`; it returns a plain dict. Every section is one model below with
+``extra="forbid"``: a key that is not declared, a wrong type or a value out of range fails with its
+key path (``capture.protocols.pre_spacing.gaps_cm[1]: must be >= 0, got -2``).
 """
 from __future__ import annotations
 
 import copy
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-SIZES = ("paper", "default", "smoke")
+PARAM_FILES = ("params.yaml", "params_stages.yaml", "params_sizes.yaml")
 
 
 class ParamsError(ValueError):
-    """params.yaml is malformed; the message names the key."""
+    """The params are malformed; the message names the file and the key path."""
 
 
-def deep_merge(base: dict, override: dict, where: str = "") -> dict:
+def deep_merge(base: dict, override: dict) -> dict:
     out = copy.deepcopy(base)
     for k, v in override.items():
         if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = deep_merge(out[k], v, f"{where}{k}.")
+            out[k] = deep_merge(out[k], v)
         else:
             out[k] = copy.deepcopy(v)
     return out
 
 
-def load_params(path: str | Path = "params.yaml") -> dict[str, Any]:
-    """Return params with the chosen size's overrides applied; ``params["size"]`` names it."""
-    path = Path(path)
+# --- value types ---------------------------------------------------------------------------------
+# Fields default to None, meaning "not given: the library's default applies"; a given value (an
+# explicit null included, unless the type allows it) is always checked.
+Pos = Annotated[float, Field(gt=0)]
+NonNeg = Annotated[float, Field(ge=0)]
+PosInt = Annotated[int, Field(ge=1)]
+NonNegInt = Annotated[int, Field(ge=0)]
+Fraction = Annotated[float, Field(ge=0, le=1)]
+Pair = Annotated[list[float], Field(min_length=2, max_length=2)]
+PosPair = Annotated[list[Pos], Field(min_length=2, max_length=2)]
+Compression = Annotated[str, Field(pattern=r"^(none|lzf|gzip[0-9])$")]
+Slope = Annotated[float, Field(ge=0, le=35)]
+
+
+class Section(BaseModel):
+    """Base of every params model: unknown keys, strings for numbers and NaN are refused."""
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+
+# --- sim -----------------------------------------------------------------------------------------
+class SandParams(Section):
+    grid_mm: Pos = None
+    angle_of_repose_deg: Pos = None
+    angle_max_stability_deg: Annotated[float, Field(gt=0, lt=90)] = None
+    thin_flow_stop_angle_deg: Annotated[float, Field(gt=0, lt=90)] = None
+    h_stop_length_mm: NonNeg | None = None
+    flow_depth_mm: Pos = None
+    relax: Annotated[float, Field(gt=0, le=1)] = None
+    tol_mm: Pos = None
+    obstacle_friction_deg: Annotated[float, Field(gt=0, lt=90)] = None
+    groom_amplitude_mm: NonNeg = None
+    groom_wavelength_mm: Pos = None
+
+
+class LegParams(Section):
+    radius_mm: Pos = None
+    width_mm: Pos = None
+    hub_height_mm: float = None
+    effective_length_mm: Pos = None
+    plough_depth_mm: NonNeg = None
+    passes: PosInt = None
+    pass_settle_chunks: PosInt = None
+    throw_distance_mm: NonNeg = None
+    throw_spread_mm: NonNeg = None
+
+
+class SimRobotParams(Section):
+    width_mm: Pos = None
+    length_mm: Pos = None
+    leg_x_mm: Pos = None
+    leg_y_mm: Pos = None
+    stride_mm: NonNeg = None
+    passive_drag_ratio: Pos = None
+    gravity_slip_mm: NonNeg = None
+    slip_per_deg: NonNeg = None
+    loose_slip_per_mm: NonNeg = None
+    stride_noise: NonNeg = None
+    com_height_mm: Pos = None
+    body_height_mm: Pos = None
+    head_height_mm: Pos = None
+
+
+class SimManipulatorParams(Section):
+    leg_spacing_mm: Pos = None
+    motor_height_mm: Pos = None
+    bar_height_mm: Pos = None
+
+
+class SimCameraParams(Section):
+    width: PosInt = None
+    height: PosInt = None
+    fx: Pos = None
+    fy: Pos = None
+    height_above_sand_mm: Pos = None
+    baseline_mm: Pos = None
+    subpixel: NonNeg = None
+    wall_height_mm: NonNeg = None
+    dropout: Fraction = None
+    fps: Pos = None
+
+
+class SimParams(Section):
+    tank_mm: PosPair = None
+    frames_per_action: PosInt = None
+    sand: SandParams = None
+    leg: LegParams = None
+    robot: SimRobotParams = None
+    manipulator: SimManipulatorParams = None
+    camera: SimCameraParams = None
+
+    @model_validator(mode="after")
+    def _angles(self):
+        s = self.sand
+        if s is not None and None not in (s.angle_of_repose_deg, s.angle_max_stability_deg) \
+                and s.angle_of_repose_deg > s.angle_max_stability_deg:
+            raise ValueError("sand.angle_of_repose_deg: must not exceed sand.angle_max_stability_deg")
+        if s is not None and None not in (s.angle_of_repose_deg, s.thin_flow_stop_angle_deg) \
+                and s.thin_flow_stop_angle_deg < s.angle_of_repose_deg:
+            raise ValueError("sand.thin_flow_stop_angle_deg: must not be below sand.angle_of_repose_deg")
+        return self
+
+
+# --- rig -----------------------------------------------------------------------------------------
+class RigParams(Section):
+    type: Literal["sim", "real"] = None
+    real: dict[str, Any] = None  # checked by the real rig's drivers when they connect (rig/real_rig.py)
+
+
+# --- capture -------------------------------------------------------------------------------------
+class ProtocolParams(Section):
+    enabled: bool = None
+    slope_deg: Slope = None
+
+
+class PreSpacingParams(ProtocolParams):
+    repeats: PosInt
+    lone_trials: PosInt
+    gaps_cm: list[NonNeg] = None
+    radius_mm: Annotated[float, Field(ge=1)]
+    leg_offset_mm: NonNeg
+    directions: list[Literal["fore_aft", "lateral", "fore_aft_up"]] = None
+
+
+class PreRobotParams(ProtocolParams):
+    trials_per_action: PosInt
+    steps: PosInt
+
+
+class ManipulatorProtocolParams(ProtocolParams):
+    both_legs_per_orientation: NonNegInt
+    single_leg_per_orientation: NonNegInt
+    steps: PosInt
+    orientations_deg: list[float] = None
+
+
+class RobotProtocolParams(ProtocolParams):
+    af_per_orientation: NonNegInt
+    other_per_orientation: NonNegInt
+    steps: PosInt
+    orientations_deg: list[float] = None
+
+
+class ExperimentProtocolParams(ProtocolParams):
+    trials: NonNegInt
+    steps: PosInt
+    obstacle_kind: Literal["hemisphere", "rock"] = None
+
+
+class ProtocolsParams(Section):
+    pre_spacing: PreSpacingParams = None
+    pre_robot: PreRobotParams = None
+    manipulator: ManipulatorProtocolParams = None
+    robot: RobotProtocolParams = None
+    experiment: ExperimentProtocolParams = None
+
+
+class CaptureParams(Section):
+    seed: int = None
+    slope_deg: Slope = None
+    raw_dir: str = None
+    workers: PosInt | Literal["auto"] = None
+    protocols: ProtocolsParams = None
+
+    @model_validator(mode="after")
+    def _some_protocol(self):
+        if self.protocols is not None and not self.protocols.model_fields_set:
+            raise ValueError("protocols: must name at least one protocol")
+        return self
+
+    def slopes(self) -> dict[str, float]:
+        """``key path -> slope`` for the capture slope and each protocol's own."""
+        out = {"capture.slope_deg": self.slope_deg if self.slope_deg is not None else 20.0}
+        for name in (self.protocols.model_fields_set if self.protocols else ()):
+            s = getattr(self.protocols, name).slope_deg
+            if s is not None:
+                out[f"capture.protocols.{name}.slope_deg"] = s
+        return out
+
+
+# --- analysis and datasets -----------------------------------------------------------------------
+class PreexperimentsParams(Section):
+    figure: str = None
+    metrics: str = None
+    analysis_px: PosInt = None
+
+
+Splits = Annotated[list[NonNeg], Field(min_length=3, max_length=3)]
+
+
+class ConvertParams(Section):
+    raw_dir: str = None
+    out_dir: str = None
+    datasets: list[Literal["manipulator", "robot", "experiment"]] = None
+    report: str = None
+    resolution: Annotated[int, Field(ge=8, le=4096)] = None
+    vision_px: Annotated[int, Field(ge=8, le=4096)] = None
+    pairs: Literal["action", "consecutive"] = None
+    state_range_mm: Pair = None
+    delta_range_mm: Pair = None
+    splits: dict[Literal["manipulator", "robot", "experiment"], Splits] = None
+    split_seed: int = None
+    compression: Compression | None = None
+    workers: PosInt = None
+    skip_bad: bool = None
+
+    @model_validator(mode="after")
+    def _ranges(self):
+        for key in ("state_range_mm", "delta_range_mm"):
+            r = getattr(self, key)
+            if r is not None and not r[0] < r[1]:
+                raise ValueError(f"{key}: must be [low, high] with low < high, got {r}")
+        for name, f in (self.splits or {}).items():
+            if sum(f) <= 0:
+                raise ValueError(f"splits.{name}: the fractions must not all be 0, got {f}")
+        return self
+
+
+class AugmentParams(Section):
+    source: str = None
+    out: str = None
+    figure: str = None
+    seed: int = None
+    n_min: PosInt = None
+    n_max: PosInt = None
+    radius_mm: PosPair = None
+    rock_fraction: Fraction = None
+    clearance_mm: NonNeg = None
+    wall_margin_mm: NonNeg = None
+    noise_mm: NonNeg = None
+    compression: Compression | None = None
+
+    @model_validator(mode="after")
+    def _counts(self):
+        if None not in (self.n_min, self.n_max) and self.n_min > self.n_max:
+            raise ValueError(f"n_min: must not exceed n_max ({self.n_max}), got {self.n_min}")
+        return self
+
+
+# --- predictors ----------------------------------------------------------------------------------
+# The fields of predictors.{unet.UNetConfig, diffusion.DiffusionConfig, training.TrainConfig}
+# (their own checks run when the stage builds them; these check the keys and types at load).
+class NormalizerParams(Section):
+    delta_compand_mm: Pos | None = None
+
+
+class UNetParams(Section):
+    base_channels: PosInt = None
+    channel_mults: Annotated[list[PosInt], Field(min_length=1)] = None
+    num_res_blocks: PosInt = None
+    dropout: Annotated[float, Field(ge=0, lt=1)] = None
+    time_emb_dim: PosInt | None = None
+    activation: Literal["relu", "silu", "gelu"] = None
+    norm_groups: PosInt = None
+
+
+class DiffusionParams(Section):
+    num_train_timesteps: PosInt = None
+    beta_start: Pos = None
+    beta_end: Pos = None
+    beta_schedule: str = None
+    prediction_type: Literal["epsilon", "sample"] = None
+    clip_sample: bool = None
+    loss: Literal["mse", "l1"] = None
+    sampler: Literal["ddpm", "ddim", "dpm"] = None
+    num_inference_steps: PosInt = None
+    ddim_eta: NonNeg = None
+
+
+class TrainParams(Section):
+    epochs: PosInt = None
+    batch_size: PosInt = None
+    lr: Pos = None
+    weight_decay: NonNeg = None
+    grad_clip: Pos | None = None
+    num_workers: NonNegInt = None
+    seed: int = None
+    amp: bool = None
+    checkpoint_every: PosInt = None
+    keep_last: PosInt = None
+    max_train_batches: PosInt | None = None
+    max_val_batches: PosInt | None = None
+    device: str | None = None
+    hflip: bool = None
+    num_threads: PosInt | None = None
+    lr_schedule: Literal["constant", "cosine"] = None
+    warmup_steps: NonNegInt = None
+    lr_min_ratio: Fraction = None
+    ema_decay: Annotated[float, Field(gt=0, lt=1)] | None = None
+
+
+class EvalParams(Section):
+    n_samples: PosInt | None = None
+    batch_size: PosInt = None
+    sampler: Literal["ddpm", "ddim", "dpm"] = None
+    num_inference_steps: PosInt = None
+    seed: int = None
+    every: PosInt = None
+    n_figures: NonNegInt = None
+    mm_per_px: Pos = None
+    n_baseline_samples: PosInt = None
+
+
+class TrainEnvParams(Section):
+    data: str = None
+    out_dir: str = None
+    normalizer: NormalizerParams = None
+    unet: UNetParams = None
+    diffusion: DiffusionParams = None
+    train: TrainParams = None
+    eval: EvalParams = None
+
+
+class TrainRobotParams(Section):
+    data: str = None
+    out_dir: str = None
+    normalizer: NormalizerParams = None
+    unet: UNetParams = None
+    loss: Literal["mse", "l1"] = None
+    train: TrainParams = None
+    eval: EvalParams = None
+
+
+# --- the whole file ------------------------------------------------------------------------------
+class Params(Section):
+    """params after the size's overrides. A new section: one model above and one field here."""
+    size: str
+    sim: SimParams = None
+    rig: RigParams = None
+    capture: CaptureParams = None
+    preexperiments: PreexperimentsParams = None
+    convert: ConvertParams = None
+    augment: AugmentParams = None
+    train_env: TrainEnvParams = None
+    train_robot: TrainRobotParams = None
+
+    @model_validator(mode="after")
+    def _across_sections(self):
+        real = self.rig is not None and self.rig.type == "real"
+        if real and self.capture is not None and isinstance(self.capture.workers, int) and self.capture.workers > 1:
+            raise ValueError(f"capture.workers: {self.capture.workers} needs rig.type sim; "
+                             "a real rig captures one trial at a time")
+        if not real and self.capture is not None:
+            sand = self.sim.sand if self.sim is not None and self.sim.sand is not None else SandParams()
+            limit = sand.angle_max_stability_deg if sand.angle_max_stability_deg is not None else 29.0
+            for key, slope in self.capture.slopes().items():
+                if slope >= limit:
+                    raise ValueError(f"{key}: {slope} must be below sim.sand.angle_max_stability_deg ({limit}), "
+                                     "the steepest slope the simulated sand holds")
+        return self
+
+
+SECTIONS: dict[str, type[Section]] = {
+    name: f.annotation for name, f in Params.model_fields.items() if name != "size"}
+
+
+def _describe(e: ValidationError, prefix: str = "") -> str:
+    lines = []
+    for err in e.errors():
+        path = prefix
+        for part in err["loc"]:
+            if isinstance(part, int):
+                path += f"[{part}]"
+            elif part in ("int", "float", "str", "bool", "list[...]", "dict[...]") or part.startswith(
+                    ("literal[", "constrained-", "function-")):
+                continue  # the member tags of a union, not keys
+            else:
+                path += f".{part}" if path else part
+        msg = err["msg"].replace("Input should be", "must be").replace("Value error, ", "")
+        key, sep, rest = msg.partition(": ")
+        if err["type"] == "value_error" and sep and " " not in key:  # "sub.key: message" from a check
+            path, msg = f"{path}.{key}" if path else key, rest
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key"
+        elif err["type"] != "value_error" and "input" in err:
+            msg += f", got {err['input']!r}"
+        lines.append(f"{path}: {msg}" if path else msg)
+    return "; ".join(dict.fromkeys(lines))
+
+
+def validate_section(name: str, values: dict | None) -> None:
+    """Check one section on its own (for library callers that take a section's dict)."""
+    try:
+        SECTIONS[name].model_validate(values or {})
+    except ValidationError as e:
+        raise ParamsError(f"params: {_describe(e, name)}") from None
+
+
+def _read(path: Path) -> dict:
     try:
         raw = yaml.safe_load(path.read_text())
     except FileNotFoundError:
         raise ParamsError(f"{path}: not found (run from the repo root)") from None
+    except yaml.YAMLError as e:
+        raise ParamsError(f"{path}: not valid YAML ({e})") from None
     if not isinstance(raw, dict):
         raise ParamsError(f"{path}: expected a mapping at top level")
-    size = raw.get("size")
-    if size not in SIZES:
-        raise ParamsError(f"{path}: 'size' must be one of {SIZES}, got {size!r}")
-    sizes = raw.get("sizes", {})
+    return raw
+
+
+def load_params(path: str | Path = "params.yaml", size: str | None = None) -> dict[str, Any]:
+    """Params with the size's overrides applied, checked; ``params["size"]`` names the size.
+
+    ``path`` is the selector file; ``params_stages.yaml`` and ``params_sizes.yaml`` beside it are read
+    when present. ``size`` overrides the selector.
+    """
+    path = Path(path)
+    raw, origin = {}, {}
+    for p in [path] + [path.with_name(n) for n in PARAM_FILES[1:] if path.with_name(n) != path]:
+        if p != path and not p.exists():
+            continue
+        for k, v in _read(p).items():
+            if k in raw:
+                raise ParamsError(f"{p}: '{k}' is also set in {origin[k]}; a key lives in one params file")
+            raw[k], origin[k] = v, p
+    size = size if size is not None else raw.get("size")
+    sizes = raw.pop("sizes", None) or {}
+    if not isinstance(sizes, dict) or not all(isinstance(v, dict) for v in sizes.values()):
+        raise ParamsError(f"{origin.get('sizes', path)}: 'sizes' must map each size to its overrides")
     if size not in sizes:
-        raise ParamsError(f"{path}: 'sizes.{size}' is missing")
-    base = {k: v for k, v in raw.items() if k not in ("size", "sizes")}
+        raise ParamsError(f"{origin.get('size', path)}: size {size!r} is not one of {sorted(sizes)} "
+                          f"(defined in {origin.get('sizes', 'sizes')}); go back with: dvc exp run -S size=default")
+    base = {k: v for k, v in raw.items() if k != "size"}
     unknown = set(sizes[size]) - set(base)
     if unknown:
-        raise ParamsError(f"{path}: 'sizes.{size}' overrides unknown section(s) {sorted(unknown)}")
+        raise ParamsError(f"{origin['sizes']}: sizes.{size} overrides section(s) {sorted(unknown)} "
+                          "that no params file defines")
     merged = deep_merge(base, sizes[size])
     merged["size"] = size
+    try:
+        Params.model_validate(merged)
+    except ValidationError as e:
+        files = ", ".join(sorted({str(origin[k].name) for k in origin}))
+        raise ParamsError(f"params ({files}, size {size}): {_describe(e)}") from None
     return merged

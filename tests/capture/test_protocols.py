@@ -1,15 +1,11 @@
 import pytest
 
-import yaml
-
-from diffusivegrain.capture import ProtocolError, build_plan
-from diffusivegrain.config import deep_merge
+from diffusivegrain.capture import build_plan
+from diffusivegrain.config import ParamsError, load_params
 
 
 def load_params_size(size):
-    raw = yaml.safe_load(open("params.yaml"))
-    base = {k: v for k, v in raw.items() if k not in ("size", "sizes")}
-    return deep_merge(base, raw["sizes"][size])
+    return load_params("params.yaml", size=size)
 
 
 def test_paper_size_has_the_papers_trial_counts():
@@ -44,7 +40,7 @@ def test_trial_ids_are_deterministic_and_seed_dependent():
 def test_bad_params_name_the_key(mutate, needle):
     c = load_params_size("smoke")["capture"]
     mutate(c)
-    with pytest.raises(ProtocolError, match=needle.replace(".", r"\.")):
+    with pytest.raises(ParamsError, match=needle.replace(".", r"\.")):
         build_plan(c)
 
 

@@ -126,11 +126,7 @@ def test_capture_workers_param():
     from diffusivegrain.capture.runner import capture_workers
 
     assert capture_workers("auto", "real") == 1 and capture_workers("auto", "sim") >= 1
-    assert capture_workers(3, "sim") == 3
-    with pytest.raises(ValueError, match="capture.workers = 2 needs rig.type sim"):
-        capture_workers(2, "real")
-    with pytest.raises(ValueError, match="capture.workers must be a positive integer"):
-        capture_workers(0, "sim")
+    assert capture_workers(3, "sim") == 3  # bad values fail at load: tests/test_config.py
 
 
 def test_a_worker_error_reaches_the_caller_and_other_trials_stay_complete(tmp_path, rig):

@@ -13,14 +13,11 @@ from typing import Any
 
 import numpy as np
 
+from ..config import validate_section
 from ..geometry import ROBOT_ACTIONS, TANK_MM
 from ..rig.base import ActionCommand, ObstacleSpec, TrialSetup
 
 PROTOCOLS = ("pre_spacing", "pre_robot", "manipulator", "robot", "experiment")
-
-
-class ProtocolError(ValueError):
-    """Bad capture params; the message names the key."""
 
 
 @dataclass(frozen=True)
@@ -54,19 +51,6 @@ def _terrain_seed(seed: int, protocol: str, index: int) -> int:
     return int(_rng(seed, protocol, index).integers(0, 2**31 - 1))
 
 
-def _require(p: dict, key: str, where: str, kind=int, minimum: float | None = 0):
-    if key not in p:
-        raise ProtocolError(f"params: capture.protocols.{where}.{key} is missing")
-    v = p[key]
-    if kind is int and (not isinstance(v, int) or isinstance(v, bool)):
-        raise ProtocolError(f"params: capture.protocols.{where}.{key} must be an integer, got {v!r}")
-    if kind is float and not isinstance(v, (int, float)):
-        raise ProtocolError(f"params: capture.protocols.{where}.{key} must be a number, got {v!r}")
-    if minimum is not None and v < minimum:
-        raise ProtocolError(f"params: capture.protocols.{where}.{key} must be >= {minimum}, got {v!r}")
-    return v
-
-
 # --- pre-experiments (paper Sec. 3, Fig. 3) --------------------------------------------------
 def pre_spacing(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
     """Two obstacles at a gap of 0-8 cm, lateral or fore-aft, plus the lone reference obstacle.
@@ -77,20 +61,15 @@ def pre_spacing(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
     beside it, ``fore_aft_up`` up the incline.
     """
     w = "pre_spacing"
-    repeats = _require(p, "repeats", w, minimum=1)
-    lone = _require(p, "lone_trials", w, minimum=1)
+    repeats, lone = p["repeats"], p["lone_trials"]
     gaps = [float(g) for g in p.get("gaps_cm", [0, 2, 4, 6, 8])]
-    radius = float(_require(p, "radius_mm", w, float, 1))
-    lead = float(_require(p, "leg_offset_mm", w, float, 0))
+    radius, lead = float(p["radius_mm"]), float(p["leg_offset_mm"])
     ref = (300.0, 330.0)
     hub = (ref[0], ref[1] - lead)
     # Common random terrain: repeat r of every configuration, and lone trial r, share one groomed
     # surface, so each ratio compares the same terrain with and without the neighbour.
     configs: list[tuple[str, float | None, int]] = [("lone", None, r) for r in range(lone)]
     directions = p.get("directions", ["fore_aft", "lateral"])
-    bad = set(directions) - {"fore_aft", "lateral", "fore_aft_up"}
-    if bad:
-        raise ProtocolError(f"params: capture.protocols.pre_spacing.directions: unknown {sorted(bad)}")
     for direction in directions:
         for g in gaps:
             configs += [(direction, g, r) for r in range(repeats)]
@@ -113,8 +92,7 @@ def pre_spacing(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
 def pre_robot(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
     """Robot state change for each of the six actions, ``trials_per_action`` trials each."""
     w = "pre_robot"
-    n = _require(p, "trials_per_action", w, minimum=1)
-    steps = _require(p, "steps", w, minimum=1)
+    n, steps = p["trials_per_action"], p["steps"]
     specs = []
     for a_i, action in enumerate(ROBOT_ACTIONS):
         for r in range(n):
@@ -148,9 +126,7 @@ def manipulator(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
     """Gantry trials: ``both_legs_per_orientation`` with both legs at 0/15/30 deg, plus
     ``single_leg_per_orientation`` each with the left and the right leg alone."""
     w = "manipulator"
-    both = _require(p, "both_legs_per_orientation", w)
-    single = _require(p, "single_leg_per_orientation", w)
-    steps = _require(p, "steps", w, minimum=1)
+    both, single, steps = p["both_legs_per_orientation"], p["single_leg_per_orientation"], p["steps"]
     orientations = [float(o) for o in p.get("orientations_deg", [0, 15, 30])]
     plan = [(o, "both") for o in orientations for _ in range(both)]
     plan += [(o, leg) for o in orientations for leg in ("left", "right") for _ in range(single)]
@@ -182,9 +158,7 @@ def robot(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
     """Quadruped locomotion: ``af_per_orientation`` AF trials and ``other_per_orientation`` trials of
     each other action, at robot orientations 0/15/30 deg. No obstacles (they are added by augment)."""
     w = "robot"
-    af = _require(p, "af_per_orientation", w)
-    other = _require(p, "other_per_orientation", w)
-    steps = _require(p, "steps", w, minimum=1)
+    af, other, steps = p["af_per_orientation"], p["other_per_orientation"], p["steps"]
     orientations = [float(o) for o in p.get("orientations_deg", [0, 15, 30])]
     plan = [(o, "AF") for o in orientations for _ in range(af)]
     plan += [(o, a) for o in orientations for a in ROBOT_ACTIONS if a != "AF" for _ in range(other)]
@@ -201,11 +175,8 @@ def robot(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
 def experiment(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
     """Held-out robot trials with 1-5 obstacles and random actions (the dataset-evaluation set)."""
     w = "experiment"
-    n = _require(p, "trials", w)
-    steps = _require(p, "steps", w, minimum=1)
+    n, steps = p["trials"], p["steps"]
     kind = p.get("obstacle_kind", "hemisphere")
-    if kind not in ("hemisphere", "rock"):
-        raise ProtocolError(f"params: capture.protocols.experiment.obstacle_kind must be hemisphere or rock, got {kind!r}")
     specs = []
     names = list(ROBOT_ACTIONS)
     for i in range(n):
@@ -225,23 +196,13 @@ BUILDERS = {"pre_spacing": pre_spacing, "pre_robot": pre_robot, "manipulator": m
 
 
 def build_plan(capture_params: dict) -> dict[str, list[TrialSpec]]:
-    """Expand ``params.capture`` into trial specs for every enabled protocol."""
-    seed = capture_params.get("seed")
-    if not isinstance(seed, int):
-        raise ProtocolError(f"params: capture.seed must be an integer, got {seed!r}")
-    slope = capture_params.get("slope_deg", 20.0)
-    if not isinstance(slope, (int, float)) or not 0 <= slope <= 35:
-        raise ProtocolError(f"params: capture.slope_deg must be a number in [0, 35], got {slope!r}")
-    protos = capture_params.get("protocols")
-    if not isinstance(protos, dict) or not protos:
-        raise ProtocolError("params: capture.protocols must map protocol names to their settings")
-    unknown = set(protos) - set(BUILDERS)
-    if unknown:
-        raise ProtocolError(f"params: unknown capture protocol(s) {sorted(unknown)}; known: {list(BUILDERS)}")
+    """Expand ``params.capture`` into trial specs for every enabled protocol (checked by the
+    params schema, :mod:`diffusivegrain.config`)."""
+    validate_section("capture", capture_params)
+    seed, slope = capture_params.get("seed", 0), capture_params.get("slope_deg", 20.0)
+    protos = capture_params.get("protocols") or {}
     plan = {}
     for name, p in protos.items():
-        if not isinstance(p, dict):
-            raise ProtocolError(f"params: capture.protocols.{name} must be a mapping")
         if p.get("enabled", True):
             plan[name] = BUILDERS[name](p, seed, float(p.get("slope_deg", slope)))
     return plan

@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from .. import __version__
-from ..raw import RawTrial, TrialWriter
+from ..raw import RawTrial, TrialWriter, load_manifest
 from ..raw.format import MANIFEST_FILE, RawFormatError
 from ..geometry import legs_for
 from ..rig.base import Rig
@@ -79,16 +79,21 @@ def capture_trial(rig: Rig, spec: TrialSpec, raw_root: Path, trial_id: str | Non
         })
 
 
+def write_manifest(raw_root: Path, protocols: dict[str, list[str]], source: dict) -> None:
+    """Merge this run's protocols into ``raw/manifest.json``: each captured protocol's trial list
+    (and its ``sources`` entry: size, rig) is replaced; the other protocols' entries are kept, so a
+    robot-only session leaves the manipulator trials listed."""
+    old = load_manifest(raw_root) if (raw_root / MANIFEST_FILE).exists() else {}
+    merged = {**old.get("protocols", {}), **protocols}
+    sources = {**old.get("sources", {}), **{name: source for name in protocols}}
+    write_json_atomic(raw_root / MANIFEST_FILE, {**source, "protocols": merged, "sources": sources})
+
+
 def capture_workers(value: int | str, rig_type: str) -> int:
-    """``capture.workers``: a count, or ``auto`` (one per CPU core for the simulator). A physical
-    rig is one rig: it captures with one process."""
+    """``capture.workers`` (checked by the params schema): a count, or ``auto`` (one per CPU core
+    for the simulator; a physical rig is one rig and captures with one process)."""
     if value == "auto":
         return (os.cpu_count() or 1) if rig_type == "sim" else 1
-    if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-        raise ValueError(f"params: capture.workers must be a positive integer or 'auto', got {value!r}")
-    if value > 1 and rig_type != "sim":
-        raise ValueError(f"params: capture.workers = {value} needs rig.type sim; a {rig_type} rig captures "
-                         "one trial at a time")
     return value
 
 
@@ -191,9 +196,7 @@ def run_capture(
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)  # running trials finish and commit
-    write_json_atomic(raw_root / MANIFEST_FILE, {
-        "size": size, "rig": {"name": rig.name, "type": rig.rig_type, "signature": signature},
-        "protocols": manifest,
-    })
+    write_manifest(raw_root, manifest, {"size": size, "rig": {"name": rig.name, "type": rig.rig_type,
+                                                              "signature": signature}})
     summary.seconds = time.perf_counter() - t0
     return summary

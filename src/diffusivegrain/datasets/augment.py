@@ -17,6 +17,7 @@ import cv2
 import h5py
 import numpy as np
 
+from ..config import validate_section
 from ..vision.grid import TankGrid
 from ..geometry import leg_hubs
 from .action_image import ActionImageSpec, render_action
@@ -37,18 +38,15 @@ class AugmentConfig:
 
     @classmethod
     def from_params(cls, p: dict) -> "AugmentConfig":
-        known = set(cls.__dataclass_fields__)
-        unknown = set(p) - known - {"source", "out", "figure"}
-        if unknown:
-            raise ValueError(f"params: unknown key(s) in augment: {sorted(unknown)}")
-        kw = {k: v for k, v in p.items() if k in known}
+        validate_section("augment", p)
+        kw = {k: v for k, v in p.items() if k in cls.__dataclass_fields__}
         if "radius_mm" in kw:
             kw["radius_mm"] = tuple(float(x) for x in kw["radius_mm"])
         if kw.get("compression") in ("none", "None"):
             kw["compression"] = None
         cfg = cls(**kw)
-        if not 1 <= cfg.n_min <= cfg.n_max <= MAX_OBSTACLES:
-            raise ValueError(f"params: augment needs 1 <= n_min <= n_max <= {MAX_OBSTACLES}")
+        if cfg.n_max > MAX_OBSTACLES:
+            raise ValueError(f"params: augment.n_max: at most {MAX_OBSTACLES} obstacles fit the HDF5 layout, got {cfg.n_max}")
         return cfg
 
 

@@ -20,6 +20,7 @@ from typing import Any, Iterable
 import cv2
 import numpy as np
 
+from ..config import validate_section
 from ..raw import RawFormatError, RawTrial, load_manifest
 from ..raw.format import CALIBRATION_FILE, FRAMES_FILE, STEPS_FILE, TRIAL_FILE
 from ..vision import TankGrid, VisionConfig, detect, height_map
@@ -52,20 +53,14 @@ class ConvertConfig:
 
     @classmethod
     def from_params(cls, p: dict) -> "ConvertConfig":
-        known = {f for f in cls.__dataclass_fields__}
-        unknown = set(p) - known - {"raw_dir", "out_dir", "datasets", "report"}
-        if unknown:
-            raise ValueError(f"params: unknown key(s) in convert: {sorted(unknown)}")
-        kw = {k: v for k, v in p.items() if k in known}
+        validate_section("convert", p)
+        kw = {k: v for k, v in p.items() if k in cls.__dataclass_fields__}
         for k in ("state_range_mm", "delta_range_mm"):
             if k in kw:
                 kw[k] = tuple(float(x) for x in kw[k])
         if kw.get("compression") in ("none", "None"):
             kw["compression"] = None
-        cfg = cls(**kw)
-        if cfg.pairs not in ("action", "consecutive"):
-            raise ValueError(f"params: convert.pairs must be 'action' or 'consecutive', got {cfg.pairs!r}")
-        return cfg
+        return cls(**kw)
 
 
 # --- one trial (runs in a worker) ------------------------------------------------------------
@@ -201,8 +196,6 @@ def _worker(job):
 def split_trials(trial_ids: list[str], fractions: Iterable[float], seed: int, salt: str) -> dict[str, str]:
     """Trial id -> train | val | test. Deterministic, depends only on the sorted id list."""
     f = np.asarray(list(fractions), float)
-    if f.shape != (3,) or (f < 0).any() or f.sum() <= 0:
-        raise ValueError(f"params: convert.splits.{salt} must be three non-negative fractions, got {list(f)}")
     f = f / f.sum()
     ids = sorted(trial_ids)
     n = len(ids)

@@ -1,7 +1,7 @@
 """Typed simulator configuration (params.yaml section ``sim``)."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 
 @dataclass(frozen=True)
@@ -92,34 +92,13 @@ class SimConfig:
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "SimConfig":
-        d = dict(d or {})
+        """From params section ``sim`` (checked by the params schema, :mod:`diffusivegrain.config`)."""
+        from ..config import validate_section
+
+        validate_section("sim", d)
         subs = {"sand": SandConfig, "leg": LegConfig, "robot": RobotConfig,
                 "manipulator": ManipulatorConfig, "camera": CameraConfig}
-        kw = {}
-        for f in fields(cls):
-            if f.name not in d:
-                continue
-            v = d.pop(f.name)
-            if f.name in subs:
-                kw[f.name] = _build(subs[f.name], v, f"sim.{f.name}")
-            elif f.name == "tank_mm":
-                kw[f.name] = tuple(float(x) for x in v)
-            else:
-                kw[f.name] = v
-        if d:
-            raise ValueError(f"params: unknown key(s) in sim: {sorted(d)}")
-        cfg = cls(**kw)
-        if cfg.frames_per_action < 1:
-            raise ValueError("params: sim.frames_per_action must be >= 1")
-        return cfg
-
-
-def _build(klass, values: dict, where: str):
-    names = {f.name for f in fields(klass)}
-    unknown = set(values or {}) - names
-    if unknown:
-        raise ValueError(f"params: unknown key(s) in {where}: {sorted(unknown)}")
-    try:
-        return klass(**(values or {}))
-    except TypeError as e:
-        raise ValueError(f"params: {where}: {e}") from None
+        kw = {k: subs[k](**v) if k in subs else v for k, v in (d or {}).items()}
+        if "tank_mm" in kw:
+            kw["tank_mm"] = tuple(float(x) for x in kw["tank_mm"])
+        return cls(**kw)

@@ -1,0 +1,170 @@
+# Pipeline parameters: one section per stage (units: mm, degrees). The size selector is in
+# params.yaml, the per-size overrides in params_sizes.yaml.
+
+# Simulated rig physics (the same in every size). Units: mm, degrees.
+sim:
+  tank_mm: [600.0, 600.0]
+  frames_per_action: 1        # frames recorded during each action; the last is the settled state
+  sand:
+    grid_mm: 5.0
+    # dry glass beads; the paper's 20 deg slope is "close to the angle of repose" (Albert et al. 1997)
+    angle_of_repose_deg: 20.9       # thick flowing layers stop below this: theta_1, Forterre & Pouliquen 2003 (JFM 486)
+    angle_max_stability_deg: 29.0   # static sand fails above this (Daerr & Douady 1999 hysteresis)
+    # Pouliquen h_stop law: tan th_stop(h) = tan th_1 + (tan th_2 - tan th_1) / (1 + h / L), h the moving
+    # layer; th_2 = 32.76 deg, L = 1.3 d (Forterre & Pouliquen 2003), d = 0.3 mm. null: thickness-independent
+    thin_flow_stop_angle_deg: 32.76
+    h_stop_length_mm: 0.39
+    flow_depth_mm: 5.0
+    obstacle_friction_deg: 27.0
+    groom_amplitude_mm: 1.0
+    groom_wavelength_mm: 60.0
+  leg:
+    radius_mm: 30.0
+    width_mm: 15.0
+    hub_height_mm: 10.0
+    effective_length_mm: 120.0
+    plough_depth_mm: 8.0
+    passes: 2
+    throw_distance_mm: 25.0
+    throw_spread_mm: 18.0
+  robot:
+    stride_mm: 14.0
+    passive_drag_ratio: 12.0
+    gravity_slip_mm: 2.0
+  camera:
+    width: 848
+    height: 480
+    height_above_sand_mm: 600.0
+
+# Which rig the capture stage drives: sim | real (the physical rig, configured below)
+rig:
+  type: sim
+  real:
+    camera:
+      source: live              # live | file (play a .bag/.db3 recording instead)
+      serial: ""                # "" = the only connected camera
+      file: ""                  # source: file
+      loop: false
+      record_to: ""             # live: also record the session to this .db3
+      width: 848                # 848x480 or 1280x720
+      height: 480
+      fps: 30
+      color: false              # also stream colour, aligned to depth
+      warmup_frames: 30
+      frames_per_observation: 5
+      frame_timeout_ms: 1000
+      spatial: {magnitude: 2, smooth_alpha: 0.5, smooth_delta: 20}
+      temporal: {smooth_alpha: 0.4, smooth_delta: 20}
+      hole_filling: {mode: 1}
+    calibration:
+      height_above_sand_mm: 600.0   # camera centre above the groomed surface, along the tank normal
+      tank_size_mm: [600.0, 600.0]
+      offset_mm: [0.0, 0.0]
+      yaw_deg: 0.0
+      tank_from_camera: null        # or a measured 4x4 matrix (mm), overriding the three above
+    manipulator:                    # null when the gantry is detached (robot sessions)
+      gantry:
+        port: /dev/ttyACM0
+        baud: 115200
+        x_limits_mm: [0.0, 600.0]   # soft limits, machine mm
+        y_limits_mm: [0.0, 600.0]
+        feed_mm_min: 3000
+        home_on_connect: true
+      bus:
+        port: /dev/ttyUSB0          # LSS adapter board
+        baud: 115200
+      legs:
+        LF: {servo_id: 1, direction: 1}    # direction: wheel-speed sign that turns the leg backward
+        RF: {servo_id: 2, direction: -1}
+      tank_origin_in_machine_mm: [0.0, 0.0]
+      axis_signs: [1, 1]
+      park_xy_mm: [300.0, 560.0]
+    robot:                          # null when no quadruped is connected
+      bus: {port: /dev/ttyUSB1, baud: 115200}
+      legs:
+        LF: {servo_id: 1, direction: 1}
+        RF: {servo_id: 2, direction: -1}
+        LH: {servo_id: 3, direction: 1}
+        RH: {servo_id: 4, direction: -1}
+    leg_speed_rad_s: 3.141592653589793   # paper Sec. 2
+    settle_s: 0.5                  # after an action, before the settled frame
+    frames_during: 0               # depth frames grabbed while the legs turn
+    deadman: true                  # a guard process halts the legs if capture dies (kill -9)
+
+capture:
+  seed: 0
+  slope_deg: 20.0
+  raw_dir: raw
+  workers: auto       # processes; auto = one per CPU core with the simulator (same trials as 1), 1 on a real rig
+  protocols:
+    pre_spacing:      # paper Sec. 3: gap 0-8 cm lateral and fore-aft, plus the lone reference
+      repeats: 5
+      lone_trials: 7
+      gaps_cm: [0, 2, 4, 6, 8]
+      radius_mm: 25.0
+      leg_offset_mm: 50.0           # reference obstacle 5 cm up-slope of the leg's hub
+      directions: [fore_aft, lateral]   # fore_aft: neighbour down the incline; also: fore_aft_up
+    pre_robot:        # paper Sec. 3: 6 actions x 3 trials
+      trials_per_action: 3
+      steps: 3
+    manipulator:      # paper Sec. 5.1: 60 x 3 orientations both legs + 10 x 3 x {left, right}
+      both_legs_per_orientation: 60
+      single_leg_per_orientation: 10
+      steps: 10
+    robot:            # paper Sec. 5.1: 5 x 3 AF + 3 x 3 x 5 other actions
+      af_per_orientation: 5
+      other_per_orientation: 3
+      steps: 14
+    experiment:       # held-out robot trials with obstacles (dataset-evaluation table)
+      trials: 30
+      steps: 10
+
+preexperiments:
+  figure: reports/fig3_pre_experiments.png
+  metrics: reports/pre_experiments.json
+
+convert:            # raw trials -> processed/*.h5 (docs/hdf5_layout.md)
+  out_dir: processed
+  datasets: [manipulator, robot, experiment]
+  report: processed/convert_report.json
+  resolution: 96                     # output images (paper: 400x400)
+  vision_px: 200                     # grid on which poses are read, independent of resolution
+  pairs: action                      # action (before/after each action) | consecutive (every frame pair)
+  state_range_mm: [-40.0, 120.0]     # [-1, 1] normalisation of heights
+  delta_range_mm: [-120.0, 120.0]    # [-1, 1] normalisation of changes
+  splits: {manipulator: [0.8, 0.1, 0.1], robot: [0.8, 0.1, 0.1], experiment: [0.0, 0.0, 1.0]}
+  split_seed: 0
+  compression: lzf                   # none | lzf | gzipN (measured: benchmarks/bench_convert.py)
+  workers: 2
+  skip_bad: false                    # true: skip bad trials, list them in the report
+
+augment:            # paper Sec. 4.2: obstacles stamped into the robot data, labels kept
+  source: processed/robot.h5
+  out: processed/robot_augmented.h5
+  figure: reports/fig_augmentation.png
+  seed: 0
+  n_min: 1
+  n_max: 5
+  radius_mm: [20.0, 27.0]
+  rock_fraction: 0.5
+  clearance_mm: 25.0
+  compression: lzf
+
+train_env:          # f_e: conditional DDPM U-Net (paper Table 4 values; sizes override)
+  data: processed/manipulator.h5
+  out_dir: models/env
+  normalizer: {delta_compand_mm: null}   # null: changes scaled linearly to [-1, 1]; s mm: log-companded
+  unet: {base_channels: 64, channel_mults: [1, 2, 4, 8, 16], num_res_blocks: 2, dropout: 0.1, time_emb_dim: 32, activation: relu}
+  diffusion: {num_train_timesteps: 150, beta_start: 0.0001, beta_end: 0.025, beta_schedule: linear, prediction_type: epsilon, loss: mse, sampler: ddpm, num_inference_steps: 150, ddim_eta: 0.0}
+  train: {epochs: 100, batch_size: 1, lr: 1.0e-5, weight_decay: 1.0e-5, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 1, keep_last: 2}
+  eval: {n_samples: 64, batch_size: 16, sampler: ddim, num_inference_steps: 10, seed: 0, every: 1, n_figures: 4}
+
+train_robot:        # f_r: U-Net (paper Table 5 values; sizes override)
+  data: processed/robot_augmented.h5
+  out_dir: models/robot
+  normalizer: {delta_compand_mm: null}
+  unet: {base_channels: 64, channel_mults: [1, 2, 4, 8], num_res_blocks: 2, dropout: 0.1, activation: relu}
+  loss: mse
+  train: {epochs: 50, batch_size: 1, lr: 1.0e-4, weight_decay: 1.0e-4, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 1, keep_last: 2}
+  eval: {n_samples: 64, batch_size: 16, every: 1, n_figures: 4}
+
