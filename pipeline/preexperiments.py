@@ -5,7 +5,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from diffusivegrain.analysis.preexperiments import figure, robot_state_changes, spacing_displacements, spacing_table
+from diffusivegrain.analysis.preexperiments import (
+    figure, missing_trials, robot_state_changes, spacing_displacements, spacing_table,
+)
 from diffusivegrain.config import load_params
 from diffusivegrain.raw import load_manifest
 from diffusivegrain.tracking import stage_run
@@ -24,7 +26,10 @@ def main(argv: list[str] | None = None) -> int:
     grid = TankGrid(int(cfg.get("analysis_px", 400)))
     simulated = manifest["rig"]["type"] == "sim"
     with stage_run("preexperiments", params["size"], {"preexperiments": cfg}) as mlf:
-        spacing = spacing_table(spacing_displacements(raw, grid, manifest["protocols"].get("pre_spacing")))
+        ids = manifest["protocols"].get("pre_spacing")
+        spacing = spacing_table(spacing_displacements(raw, grid, ids),
+                                expected=params["capture"]["protocols"].get("pre_spacing"),
+                                missing=missing_trials(raw, "pre_spacing", ids))
         robot = robot_state_changes(raw, grid, manifest["protocols"].get("pre_robot"))
         out = {"data": "simulated" if simulated else "real", "spacing": spacing, "robot": robot,
                "paper": {"fore_aft_ratio": {"0": 0.42, "2": 0.67}}}
@@ -32,14 +37,19 @@ def main(argv: list[str] | None = None) -> int:
         figure(spacing, robot, Path(cfg["figure"]), simulated=simulated)
         for direction, rows in spacing["directions"].items():
             for gap, row in rows.items():
-                mlf.log_metric(f"ratio.{direction}.{gap}cm", row["ratio"])
+                if row["ratio"] is not None:
+                    mlf.log_metric(f"ratio.{direction}.{gap}cm", row["ratio"])
         for action, row in robot.items():
             mlf.log_metrics({f"robot.{action}.fore_aft_mm": row["fore_aft_mm"],
                              f"robot.{action}.dphi_deg": row["dphi_deg"]})
         mlf.log_artifact(cfg["figure"])
         mlf.log_artifact(cfg["metrics"])
     for direction, rows in spacing["directions"].items():
-        print(direction, " ".join(f"{g}cm:{r['ratio']:.2f}" for g, r in rows.items()))
+        print(direction, " ".join(f"{g}cm:" + ("MISSING" if r["ratio"] is None else f"{r['ratio']:.2f}")
+                                  for g, r in rows.items()))
+    if spacing["missing_trials"]:
+        print(f"preexperiments: {len(spacing['missing_trials'])} pre_spacing trial(s) listed in "
+              f"{raw / 'manifest.json'} are missing: {', '.join(spacing['missing_trials'])}")
     return 0
 
 

@@ -44,3 +44,32 @@ def test_robot_state_change_per_action_from_images(raw):
     for a, row in t.items():
         # vision reads a robot pose to ~1.5 mm median (convert report); a long AF step to ~10 %
         assert row["fore_aft_mm"] == pytest.approx(row["fore_aft_mm_gt"], abs=1.5, rel=0.1)
+
+
+def test_a_configuration_without_trials_is_marked_missing(raw, tmp_path):
+    """Every fore-aft 8 cm trial lost: the cell stays in the JSON (null ratio) and the figure marks it."""
+    import json
+    import shutil
+
+    from diffusivegrain.analysis.preexperiments import figure, missing_trials
+    from diffusivegrain.raw import iter_trials, load_manifest
+
+    copy = tmp_path / "raw"
+    shutil.copytree(raw, copy)
+    gone = [t for t in iter_trials(copy, "pre_spacing") if t.meta["labels"]["direction"] == "fore_aft"
+            and t.meta["labels"]["gap_cm"] == 8.0]
+    assert len(gone) == 2
+    for t in gone:
+        shutil.rmtree(t.path)
+    ids = load_manifest(copy)["protocols"]["pre_spacing"]
+    grid = TankGrid(200)
+    t = spacing_table(spacing_displacements(copy, grid, ids),
+                      expected={"repeats": 2, "gaps_cm": [0, 8], "directions": ["fore_aft", "lateral"]},
+                      missing=missing_trials(copy, "pre_spacing", ids))
+    cell = t["directions"]["fore_aft"]["8"]
+    assert cell["missing"] and cell["n"] == 0 and cell["ratio"] is None and cell["n_missing"] == 2
+    assert not t["directions"]["fore_aft"]["0"]["missing"] and t["directions"]["lateral"]["8"]["n"] == 2
+    assert t["missing_trials"] == sorted(g.trial_id for g in gone)
+    json.dumps(t, allow_nan=False)  # strict JSON
+    figure(t, robot_state_changes(copy, grid), tmp_path / "fig3.png")
+    assert (tmp_path / "fig3.png").stat().st_size > 10_000

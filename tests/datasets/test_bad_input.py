@@ -75,31 +75,99 @@ def _zero(t):
     return _replace_frame(t, 0, _png(np.zeros((480, 848), np.uint16))), "all zero"
 
 
-CASES = [_truncated, _corrupt, _missing_frame, _resolution, _no_calibration, _incomplete, _gone, _zero]
+def _zero_bytes(t):
+    return _replace_frame(t, 1, b""), "frame 1 is empty (0 bytes"
+
+
+def _nan_depth_scale(t):
+    f = t / "calibration.json"
+    f.write_text(json.dumps({**json.loads(f.read_text()), "depth_scale_m": float("nan")}))
+    return f, "field 'depth_scale_m' is nan, not a finite number"
+
+
+def _duplicated_step(t):
+    f = t / "steps.jsonl"
+    lines = f.read_text().splitlines(keepends=True)
+    f.write_text("".join(lines + lines[-1:]))
+    meta = json.loads((t / "trial.json").read_text())
+    (t / "trial.json").write_text(json.dumps({**meta, "n_steps": len(lines) + 1}))
+    return f, f"field 'step' is {len(lines) - 1}, expected {len(lines)}"
+
+
+CASES = [_truncated, _corrupt, _missing_frame, _resolution, _no_calibration, _incomplete, _gone, _zero,
+         _zero_bytes, _nan_depth_scale, _duplicated_step]
+
+
+def _digests(root: Path) -> dict[str, str]:
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}
 
 
 @pytest.mark.parametrize("breaker", CASES, ids=[c.__name__.strip("_") for c in CASES])
-def test_bad_input_fails_cleanly(raw_copy, cfg, tmp_path, breaker):
+def test_bad_input_fails_cleanly(raw_copy, cfg, converted, tmp_path, breaker):
+    """Names the trial, file and field; the raw data and the previous good output are unchanged."""
     t = _trial(raw_copy)
     where, what = breaker(t)
     out = tmp_path / "out" / "robot.h5"
+    out.parent.mkdir()
+    shutil.copyfile(converted[0] / "robot.h5", out)  # the good result of an earlier run
+    before = _digests(tmp_path)
     with pytest.raises(ConvertError) as e:
         convert_dataset(raw_copy, out, "robot", cfg)
     msg = str(e.value)
     assert t.name in msg and what in msg, msg
     assert where.name in msg or where == t, msg
-    assert not out.exists()
-    assert not list(out.parent.glob("*")) if out.parent.exists() else True
+    assert _digests(tmp_path) == before  # no .tmp left, nothing good lost or changed
 
 
-def test_skip_bad_writes_report(raw_copy, cfg, tmp_path):
+@pytest.mark.parametrize("breaker, reason", [(_zero, "all zero"), (_zero_bytes, "0 bytes")])
+def test_skip_bad_writes_report(raw_copy, cfg, tmp_path, breaker, reason):
     t = _trial(raw_copy)
-    _zero(t)
+    breaker(t)
     c = ConvertConfig(**{**cfg.__dict__, "skip_bad": True})
     r = convert_dataset(raw_copy, tmp_path / "robot.h5", "robot", c)
     assert [s["trial_id"] for s in r.skipped] == [t.name]
-    assert "all zero" in r.skipped[0]["reason"]
+    assert reason in r.skipped[0]["reason"]
     assert r.n_trials == 2 and (tmp_path / "robot.h5").exists()
+
+
+def _truncate_h5(p: Path) -> str:
+    p.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
+    return "not a readable HDF5 file"
+
+
+def _corrupt_h5(p: Path) -> str:
+    """Zero the chunks of /frames/height_mm: the file opens, the dataset does not read."""
+    import h5py
+
+    with h5py.File(p, "r") as f:
+        ds = f["frames/height_mm"]
+        spans = [(ds.id.get_chunk_info(i).byte_offset, ds.id.get_chunk_info(i).size)
+                 for i in range(ds.id.get_num_chunks())]
+    b = bytearray(p.read_bytes())
+    for off, n in spans:
+        b[off:off + n] = bytes(n)
+    p.write_bytes(bytes(b))
+    return "dataset 'frames/height_mm'"
+
+
+@pytest.mark.parametrize("damage", [_truncate_h5, _corrupt_h5])
+def test_damaged_hdf5_names_file_dataset_and_fix(converted, tmp_path, damage):
+    """What training (DepthActionDataset) and augment read: H5ReadError, never a bare h5py OSError."""
+    from diffusivegrain.datasets import DepthActionDataset
+    from diffusivegrain.datasets.augment import AugmentConfig, augment_file
+    from diffusivegrain.datasets.h5io import H5ReadError
+
+    p = tmp_path / "robot.h5"
+    shutil.copyfile(converted[0] / "robot.h5", p)
+    what = damage(p)
+    for read in (lambda: DepthActionDataset(p, split=None)[0],
+                 lambda: augment_file(p, tmp_path / "aug.h5", AugmentConfig())):
+        with pytest.raises(H5ReadError) as e:
+            read()
+        msg = str(e.value)
+        assert str(p) in msg and what in msg and "rerun convert" in msg, msg
+    assert not (tmp_path / "aug.h5").exists() and not list(tmp_path.glob(".*.tmp"))
 
 
 def test_pipeline_exit_code_and_report(raw_copy, tmp_path, monkeypatch):

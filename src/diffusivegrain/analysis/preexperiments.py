@@ -69,9 +69,19 @@ def spacing_displacements(raw_root: Path, grid: TankGrid, trial_ids: list[str] |
     return out
 
 
-def spacing_table(results: list[SpacingResult]) -> dict:
+def missing_trials(raw_root: Path, protocol: str, trial_ids: list[str] | None) -> list[str]:
+    """Trials the capture plan lists (raw/manifest.json) that have no complete folder."""
+    found = {t.trial_id for t in iter_trials(raw_root, protocol)}
+    return sorted(set(trial_ids or ()) - found)
+
+
+def spacing_table(results: list[SpacingResult], expected: dict | None = None, missing: list[str] = ()) -> dict:
     """Mean displacement per configuration, and its ratio to the lone obstacle on the same terrains
-    (repeat r of a configuration and lone trial r share a groomed surface)."""
+    (repeat r of a configuration and lone trial r share a groomed surface).
+
+    ``expected``: the protocol's params (``directions``, ``gaps_cm``, ``repeats``); a configuration
+    without any trial is kept as ``{"n": 0, "missing": true, "ratio": null}`` instead of vanishing,
+    and every cell says how many repeats it lacks. ``missing``: listed trial ids not found."""
     lone = {r.repeat: r for r in results if r.direction == "lone"}
     if not lone:
         raise ValueError("pre_spacing: no lone-obstacle trials to normalise by")
@@ -94,6 +104,17 @@ def spacing_table(results: list[SpacingResult]) -> dict:
             "ratio": float(np.mean([r.displacement_mm for r in paired]) / ref) if paired and ref > 0 else float(np.mean(d) / base),
             "ratio_gt": float(np.mean(gt) / np.mean(gt_ref)) if gt and gt_ref and np.mean(gt_ref) > 0 else None,
         }
+    if expected is not None:
+        repeats = int(expected.get("repeats", 1))
+        for direction in expected.get("directions", ["fore_aft", "lateral"]):
+            rows = table["directions"].setdefault(direction, {})
+            for gap in expected.get("gaps_cm", [0, 2, 4, 6, 8]):
+                row = rows.setdefault(f"{float(gap):g}", {"n": 0, "n_paired": 0, "displacement_mm": None,
+                                                          "std_mm": None, "ratio": None, "ratio_gt": None})
+                row["missing"] = row["n"] == 0
+                row["n_missing"] = max(repeats - row["n"], 0)
+            table["directions"][direction] = dict(sorted(rows.items(), key=lambda kv: float(kv[0])))
+    table["missing_trials"] = list(missing)
     return table
 
 
@@ -151,11 +172,16 @@ def figure(spacing: dict, robot: dict, path: Path, simulated: bool = True) -> No
         if not rows:
             continue
         gaps = sorted(float(g) for g in rows)
-        ratio = [rows[f"{g:g}"]["ratio"] * 100 for g in gaps]
-        err = [rows[f"{g:g}"]["std_mm"] / spacing["lone_displacement_mm"] * 100 for g in gaps]
+        have = [g for g in gaps if rows[f"{g:g}"]["ratio"] is not None]
+        ratio = [rows[f"{g:g}"]["ratio"] * 100 for g in have]
+        err = [rows[f"{g:g}"]["std_mm"] / spacing["lone_displacement_mm"] * 100 for g in have]
         label = {"fore_aft": "fore-aft, neighbour down-slope", "lateral": "lateral",
                  "fore_aft_up": "fore-aft, neighbour up-slope"}[direction]
-        ax.errorbar(gaps, ratio, yerr=err, fmt=style, capsize=3, label=f"{label}, ours (sim)")
+        line = ax.errorbar(have, ratio, yerr=err, fmt=style, capsize=3, label=f"{label}, ours (sim)")
+        lost = [g for g in gaps if rows[f"{g:g}"]["ratio"] is None]
+        if lost:
+            ax.plot(lost, [0.0] * len(lost), "x", ms=10, color=line[0].get_color(),
+                    label=f"{label}: MISSING (no trial) at {', '.join(f'{g:g}' for g in lost)} cm")
     ax.axhline(100, color="r", ls=":", label="lone obstacle")
     pg = sorted(PAPER_FORE_AFT_RATIO)
     ax.plot(pg, [PAPER_FORE_AFT_RATIO[g] * 100 for g in pg], "k*", ms=12, label="paper, fore-aft (Sec. 3)")

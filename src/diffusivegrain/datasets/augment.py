@@ -14,14 +14,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
-import h5py
 import numpy as np
 
 from ..config import validate_section
 from ..vision.grid import TankGrid
 from ..geometry import leg_hubs
 from .action_image import ActionImageSpec, render_action
-from .h5io import MAX_OBSTACLES, H5Writer
+from .h5io import MAX_OBSTACLES, H5Writer, open_h5
 
 
 @dataclass(frozen=True)
@@ -149,7 +148,7 @@ def augment_sample(state: np.ndarray, next_state: np.ndarray, masks: list[np.nda
 def augment_file(source: str | Path, out: str | Path, cfg: AugmentConfig) -> dict:
     """robot.h5 -> robot_augmented.h5 (same layout; two frames per sample)."""
     source, out = Path(source), Path(out)
-    with h5py.File(source, "r") as f:
+    with open_h5(source) as f:
         shape = tuple(int(v) for v in f.attrs["resolution"])
         grid = TankGrid(shape[1], tuple(map(float, f.attrs["tank_mm"])))
         n = f["samples/action_id"].shape[0]

@@ -136,3 +136,59 @@ def read_attr(f: h5py.File, key: str):
         except json.JSONDecodeError:
             return s
     return v
+
+
+class H5ReadError(OSError):
+    """A processed HDF5 file cannot be read; the message names the file, the dataset and the fix."""
+
+
+def _fix(path) -> str:
+    return f"the file is truncated or corrupt: restore it (dvc checkout {path}) or rerun convert (dvc repro convert)"
+
+
+class _Checked:
+    """An h5py group or dataset whose read errors name the file and the dataset."""
+
+    def __init__(self, obj, path: str):
+        self._obj, self._path = obj, path
+
+    def _fail(self, name: str, e: Exception) -> H5ReadError:
+        return H5ReadError(f"{self._path}: dataset '{name}': {e}; {_fix(self._path)}")
+
+    def __getitem__(self, key):
+        try:
+            v = self._obj[key]
+        except (OSError, KeyError, ValueError, RuntimeError) as e:
+            name = f"{self._obj.name.rstrip('/')}/{key}" if isinstance(key, str) else self._obj.name
+            raise self._fail(name.lstrip("/"), e) from None
+        return _Checked(v, self._path) if isinstance(v, (h5py.Group, h5py.Dataset)) else v
+
+    def __iter__(self):
+        return iter(self._obj)
+
+    def __len__(self):
+        return len(self._obj)
+
+    def __contains__(self, key):
+        return key in self._obj
+
+    def __getattr__(self, name):  # attrs, shape, dtype, keys, ...
+        return getattr(self._obj, name)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self._obj.close()
+
+
+def open_h5(path: str | os.PathLike) -> _Checked:
+    """Open a processed HDF5 file for reading; an unreadable file or dataset raises
+    :class:`H5ReadError` naming the file and the dataset, and saying how to regenerate it."""
+    try:
+        f = h5py.File(path, "r")
+    except FileNotFoundError:
+        raise H5ReadError(f"{path}: missing; run convert first (dvc repro convert)") from None
+    except OSError as e:
+        raise H5ReadError(f"{path}: not a readable HDF5 file ({e}); {_fix(path)}") from None
+    return _Checked(f, str(path))

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from .h5io import SCHEMA_VERSION
+from .h5io import SCHEMA_VERSION, open_h5
 
 
 def _norm(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -21,7 +21,7 @@ def _norm(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
 
 def normalizer_params(h5_path: str | Path) -> dict[str, tuple[float, float]]:
     """The two fixed affine ranges the predictors' Normalizer is built from (and mm_per_px)."""
-    with h5py.File(h5_path, "r") as f:
+    with open_h5(h5_path) as f:
         return {"state_range_mm": tuple(map(float, f.attrs["state_range_mm"])),
                 "delta_range_mm": tuple(map(float, f.attrs["delta_range_mm"])),
                 "mm_per_px": float(f.attrs["mm_per_px"])}
@@ -46,7 +46,7 @@ class DepthActionDataset(Dataset):
         self.normalizer = normalizer
         self.split = split
         self.with_mm = with_mm
-        with h5py.File(self.path, "r") as f:
+        with open_h5(self.path) as f:
             v = int(f.attrs.get("schema_version", -1))
             if v != SCHEMA_VERSION:
                 raise ValueError(f"{self.path}: schema_version {v}, this reader needs {SCHEMA_VERSION}")
@@ -69,7 +69,7 @@ class DepthActionDataset(Dataset):
 
     def _file(self) -> h5py.File:
         if self._f is None:
-            self._f = h5py.File(self.path, "r")
+            self._f = open_h5(self.path)
         return self._f
 
     def __getstate__(self):

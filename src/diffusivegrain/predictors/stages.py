@@ -190,17 +190,16 @@ def stage_main(kind: str, params_path: str = "params.yaml", track: bool = True) 
     Reads ``section['data']`` (HDF5 from issue 4) through ``DepthActionDataset(path, split)``; the
     normaliser and ``mm_per_px`` come from the file's attributes.
     """
-    import h5py
-
     from ..config import load_params
     from ..datasets import DepthActionDataset  # issue 4
+    from ..datasets.h5io import open_h5
     from .checkpoint import file_hash
 
     params = load_params(params_path)
     stage = STAGES[kind]
     section = params[stage]
     path = Path(section["data"])
-    with h5py.File(path, "r") as f:
+    with open_h5(path) as f:
         attrs = {k: f.attrs[k] for k in f.attrs}
     normalizer = Normalizer.from_dict({**attrs, **dict(section.get("normalizer") or {})})
     mm_per_px = float(attrs["mm_per_px"]) if "mm_per_px" in attrs else section.get("eval", {}).get("mm_per_px")

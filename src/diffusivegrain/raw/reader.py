@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from functools import cached_property
 from pathlib import Path
 from typing import Iterator
@@ -10,10 +11,11 @@ from typing import Iterator
 import cv2
 import numpy as np
 
+from ..geometry import MANIPULATOR_LEG_GROUPS, ROBOT_ACTIONS
 from ..rig.calibration import CameraCalibration
 from .format import (
     CALIBRATION_FILE, FRAMES_FILE, GROUND_TRUTH_FILE, MANIFEST_FILE, STEPS_FILE, TRIAL_FILE, RawFormatError,
-    validate_record,
+    frame_name, validate_record,
 )
 
 
@@ -39,6 +41,26 @@ def _read_jsonl(path: Path) -> list[dict]:
     return rows
 
 
+def _non_finite(value, path: str = ""):
+    """The first field holding NaN or infinity, as ``(path, value)``; None if every number is finite."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return path or "<root>", value
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else ()
+    for k, v in items:
+        hit = _non_finite(v, f"{path}/{k}" if path else str(k))
+        if hit:
+            return hit
+    return None
+
+
+def _check(kind: str, record: dict, where: str) -> None:
+    """Schema, then finite numbers (JSON readers accept NaN, the schema's bounds do not see it)."""
+    validate_record(kind, record, where)
+    hit = _non_finite(record)
+    if hit:
+        raise RawFormatError(f"{where}: field '{hit[0]}' is {hit[1]}, not a finite number")
+
+
 class RawTrial:
     """A complete trial folder. Construction checks trial.json, calibration and the index files."""
 
@@ -49,25 +71,53 @@ class RawTrial:
         if not (self.path / TRIAL_FILE).exists():
             raise RawFormatError(f"{self.path}: no {TRIAL_FILE}, the trial is incomplete")
         self.meta = _read_json(self.path / TRIAL_FILE)
-        validate_record("trial", self.meta, f"{self.path / TRIAL_FILE}")
+        _check("trial", self.meta, f"{self.path / TRIAL_FILE}")
         cal = _read_json(self.path / CALIBRATION_FILE)
-        validate_record("calibration", cal, f"{self.path / CALIBRATION_FILE}")
+        _check("calibration", cal, f"{self.path / CALIBRATION_FILE}")
         self.calibration = CameraCalibration.from_dict(cal)
         self.frames = _read_jsonl(self.path / FRAMES_FILE)
-        for f in self.frames:
-            validate_record("frame", f, f"{self.path / FRAMES_FILE} frame {f.get('index')}")
+        for k, f in enumerate(self.frames):
+            where = f"{self.path / FRAMES_FILE} line {k + 1}"
+            _check("frame", f, where)
+            if f["index"] != k or f["file"] != frame_name(k):
+                raise RawFormatError(f"{where}: field 'index' is {f['index']} with file {f['file']!r}; "
+                                     f"line {k + 1} must be frame {k}, {frame_name(k)!r}")
         self.steps = _read_jsonl(self.path / STEPS_FILE)
-        for s in self.steps:
-            validate_record("step", s, f"{self.path / STEPS_FILE} step {s.get('step')}")
+        for k, s in enumerate(self.steps):
+            _check("step", s, f"{self.path / STEPS_FILE} step {s.get('step')}")
         if len(self.frames) != self.meta["n_frames"] or len(self.steps) != self.meta["n_steps"]:
             raise RawFormatError(
                 f"{self.path}: trial.json says {self.meta['n_frames']} frames / {self.meta['n_steps']} steps, "
                 f"index files hold {len(self.frames)} / {len(self.steps)}"
             )
-        for s in self.steps:
-            for key in ("frame_before", "frame_after"):
-                if s[key] >= len(self.frames):
-                    raise RawFormatError(f"{self.path / STEPS_FILE}: step {s['step']} {key}={s[key]} has no frame")
+        self._check_steps()
+
+    def _check_steps(self) -> None:
+        """Steps numbered 0, 1, ... in order, frames moving forward in time, actions the trial's."""
+        kind, labels = self.meta["kind"], self.meta.get("labels") or {}
+        actions = ROBOT_ACTIONS if kind == "robot" else MANIPULATOR_LEG_GROUPS
+        label = labels.get("action", labels.get("legs"))
+        for k, s in enumerate(self.steps):
+            where = f"{self.path / STEPS_FILE} step {s['step']}"
+            if s["step"] != k:
+                raise RawFormatError(f"{self.path / STEPS_FILE} line {k + 1}: field 'step' is {s['step']}, expected {k} "
+                                     "(steps are numbered 0, 1, ... without repeats)")
+            if s["action"] not in actions:
+                raise RawFormatError(f"{where}: field 'action' is {s['action']!r}, not a {kind} action "
+                                     f"{list(actions)} (trial.json kind {kind!r})")
+            if label is not None and s["action"] != label:
+                raise RawFormatError(f"{where}: field 'action' is {s['action']!r}, trial.json labels say {label!r}")
+            chain = [s["frame_before"], *s["frames_during"], s["frame_after"]]
+            for key, f in (("frame_before", s["frame_before"]), ("frame_after", s["frame_after"])):
+                if f >= len(self.frames):
+                    raise RawFormatError(f"{where}: field '{key}' is {f}, {FRAMES_FILE} has no such frame")
+            if any(b <= a for a, b in zip(chain[:-1], chain[1:])):
+                raise RawFormatError(f"{where}: fields 'frame_before', 'frames_during', 'frame_after' are {chain}; "
+                                     "frames must move forward in time")
+            times = [self.frames[f]["timestamp"] for f in (s["frame_before"], s["frame_after"])]
+            if times[1] <= times[0]:
+                raise RawFormatError(f"{where}: frame_after {s['frame_after']} is timestamped {times[1]}, not after "
+                                     f"frame_before {s['frame_before']} ({times[0]})")
 
     @property
     def trial_id(self) -> str:
@@ -89,6 +139,8 @@ class RawTrial:
 
     def decode_frame(self, data: bytes, index: int, verify: bool = True) -> np.ndarray:
         p = self.frame_path(index)
+        if not data:
+            raise RawFormatError(f"{p}: frame {index} is empty (0 bytes; corrupt or truncated)")
         if verify and hashlib.sha256(data).hexdigest() != self.frames[index]["sha256"]:
             raise RawFormatError(f"{p}: checksum does not match {FRAMES_FILE} (corrupt or truncated)")
         img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
