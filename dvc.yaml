@@ -44,6 +44,7 @@ stages:
       - src/diffusivegrain/vision
       - src/diffusivegrain/raw
       - raw
+      - raw_real   # real-rig sessions (dvc add raw_real/<session>); read when convert.raw_dirs names them
     params:
       - params_stages.yaml:
           - convert

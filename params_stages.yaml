@@ -94,7 +94,8 @@ rig:
 capture:
   seed: 0
   slope_deg: 20.0
-  raw_dir: raw
+  raw_dir: raw                  # the simulator's trials: the capture stage's output (dvc repro)
+  real_dir: raw_real/session_001   # where a real-rig session writes (rig.type real); then `dvc add` it (raw_real/README.md)
   workers: auto       # processes; auto = one per CPU core with the simulator (same trials as 1), 1 on a real rig
   protocols:
     pre_spacing:      # paper Sec. 3: gap 0-8 cm lateral and fore-aft, plus the lone reference
@@ -124,6 +125,7 @@ preexperiments:
   metrics: reports/pre_experiments.json
 
 convert:            # raw trials -> processed/*.h5 (docs/hdf5_layout.md)
+  raw_dirs: [raw]                    # raw folders read side by side: raw (simulated) and/or raw_real/<session>
   out_dir: processed
   datasets: [manipulator, robot, experiment]
   report: processed/convert_report.json

@@ -25,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.skip_bad:
         p["skip_bad"] = True
     cfg = ConvertConfig.from_params(p)
-    raw = Path(p.get("raw_dir") or params["capture"]["raw_dir"])
+    raw = [Path(d) for d in p.get("raw_dirs") or [params["capture"]["raw_dir"]]]
     out = Path(p.get("out_dir", "processed"))
     report_path = Path(p.get("report", out / "convert_report.json"))
     report = {"size": params["size"], "datasets": {}}

@@ -194,6 +194,7 @@ class CaptureParams(Section):
     seed: int = None
     slope_deg: Slope = None
     raw_dir: str = None
+    real_dir: str = None
     workers: PosInt | Literal["auto"] = None
     protocols: ProtocolsParams = None
 
@@ -224,7 +225,7 @@ Splits = Annotated[list[NonNeg], Field(min_length=3, max_length=3)]
 
 
 class ConvertParams(Section):
-    raw_dir: str = None
+    raw_dirs: Annotated[list[str], Field(min_length=1)] = None  # default: [capture.raw_dir]
     out_dir: str = None
     datasets: list[Literal["manipulator", "robot", "experiment"]] = None
     report: str = None

@@ -241,25 +241,38 @@ class ConvertResult:
                 "pose_errors": self.errors.summary(), "timing_s": {k: round(v, 3) for k, v in self.timing.items()}}
 
 
-def trial_paths(raw_root: Path, dataset: str) -> list[tuple[str, Path]]:
-    """The manifest's trials of one protocol (raw/ may hold trials of other sizes)."""
-    try:
-        manifest = load_manifest(raw_root)
-    except RawFormatError as e:
-        raise ConvertError(f"{e} (run the capture stage first)") from None
-    ids = (manifest.get("protocols") or {}).get(dataset)
-    if ids is None:
-        raise ConvertError(f"{raw_root / 'manifest.json'}: no protocol {dataset!r} in the capture plan")
-    return [(tid, raw_root / dataset / tid) for tid in sorted(ids)]
+def trial_paths(raw_roots: str | Path | list, dataset: str) -> list[tuple[str, Path]]:
+    """The manifests' trials of one protocol (raw/ may hold trials of other sizes), from one raw
+    folder or several side by side (the simulated capture and real-rig sessions)."""
+    roots = [Path(r) for r in raw_roots] if isinstance(raw_roots, (list, tuple)) else [Path(raw_roots)]
+    out = []
+    for raw_root in roots:
+        try:
+            manifest = load_manifest(raw_root)
+        except RawFormatError as e:
+            raise ConvertError(f"{e} (run the capture stage first)") from None
+        ids = (manifest.get("protocols") or {}).get(dataset)
+        if ids is None and len(roots) == 1:
+            raise ConvertError(f"{raw_root / 'manifest.json'}: no protocol {dataset!r} in the capture plan")
+        out += [(tid, raw_root / dataset / tid) for tid in sorted(ids or ())]
+    if not out:
+        raise ConvertError(f"no protocol {dataset!r} in the capture plan of {', '.join(map(str, roots))}")
+    seen: dict[str, Path] = {}
+    for tid, p in out:
+        if tid in seen:
+            raise ConvertError(f"trial {tid}: in both {seen[tid]} and {p}; capture the later session with "
+                               "another capture.seed")
+        seen[tid] = p
+    return out
 
 
-def convert_dataset(raw_root: str | Path, out_path: str | Path, dataset: str, cfg: ConvertConfig,
+def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: str, cfg: ConvertConfig,
                     size: str = "", pool=None) -> ConvertResult:
-    """Convert one dataset. Any bad trial raises ConvertError (nothing is written) unless
-    ``cfg.skip_bad``, which records it in ``result.skipped`` and goes on."""
+    """Convert one dataset from one raw folder or several. Any bad trial raises ConvertError
+    (nothing is written) unless ``cfg.skip_bad``, which records it in ``result.skipped`` and goes on."""
     if dataset not in DATASETS:
         raise ValueError(f"dataset must be one of {DATASETS}, got {dataset!r}")
-    raw_root, out_path = Path(raw_root), Path(out_path)
+    out_path = Path(out_path)
     t0 = time.perf_counter()
     entries = trial_paths(raw_root, dataset)
     split_of = split_trials([t for t, _ in entries], cfg.splits.get(dataset, [0.8, 0.1, 0.1]), cfg.split_seed, dataset)
@@ -267,8 +280,8 @@ def convert_dataset(raw_root: str | Path, out_path: str | Path, dataset: str, cf
     jobs, pre_bad = [], []
     for tid, p in entries:
         if not p.is_dir():
-            pre_bad.append(ConvertError(f"trial {tid}: {p}: listed in {raw_root / 'manifest.json'} but missing "
-                                        f"(incomplete trial, see {raw_root / '.incomplete'})"))
+            pre_bad.append(ConvertError(f"trial {tid}: {p}: listed in {p.parents[1] / 'manifest.json'} but missing "
+                                        f"(incomplete trial, see {p.parents[1] / '.incomplete'})"))
         jobs.append((p, dataset, cfg))
     if pre_bad and not cfg.skip_bad:
         raise pre_bad[0]
