@@ -190,3 +190,48 @@ def test_pipeline_exit_code_and_report(raw_copy, tmp_path, monkeypatch):
     assert mod.main(["--params", str(pf), "--no-track", "--skip-bad"]) == 0
     rep = json.loads((tmp_path / "p" / "report.json").read_text())
     assert len(rep["datasets"]["robot"]["skipped"]) == 1
+
+
+def test_convert_workers_exit_when_convert_is_killed(raw_root, tmp_path):
+    """kill -9 of convert: its pool workers exit too (they would otherwise live on as orphans)."""
+    import os
+    import subprocess
+    import sys
+    import textwrap
+    import time
+
+    pids_file = tmp_path / "pids"
+    script = textwrap.dedent(f"""
+        import os, signal, threading, time
+        from pathlib import Path
+        import diffusivegrain.datasets.convert as convert
+
+        def children():
+            me = str(os.getpid())
+            return [d.name for d in Path("/proc").iterdir() if d.name.isdigit() and
+                    (d / "stat").exists() and (d / "stat").read_text().rsplit(")", 1)[1].split()[1] == me]
+
+        def kill_when_the_pool_runs():
+            while len(children()) < 2:
+                time.sleep(0.01)
+            Path({str(pids_file)!r}).write_text(" ".join(children()))
+            os.kill(os.getpid(), signal.SIGKILL)
+
+        slow = convert.process_trial
+        convert.process_trial = lambda *a, **k: (time.sleep(30), slow(*a, **k))[1]
+        threading.Thread(target=kill_when_the_pool_runs, daemon=True).start()
+        cfg = convert.ConvertConfig(resolution=32, workers=2)
+        convert.convert_dataset({str(raw_root)!r}, {str(tmp_path / "robot.h5")!r}, "robot", cfg)
+    """)
+    (tmp_path / "main.py").write_text(script)
+    with open(tmp_path / "log", "wb") as log:  # a file, not a pipe: run() must not wait for orphans
+        p = subprocess.run([sys.executable, str(tmp_path / "main.py")], stdout=log, stderr=log, timeout=120)
+    assert p.returncode == -9, (tmp_path / "log").read_text()[-2000:]
+    alive = [int(x) for x in pids_file.read_text().split()]
+    assert len(alive) >= 2
+    deadline = time.monotonic() + 5
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = [pid for pid in alive if os.path.exists(f"/proc/{pid}") and
+                 open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"]
+    assert not alive, f"orphaned convert workers: {alive}"

@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 
 from ..config import validate_section
+from ..utils.process import exit_with_parent
 from ..raw import RawFormatError, RawTrial, load_manifest
 from ..raw.format import CALIBRATION_FILE, FRAMES_FILE, STEPS_FILE, TRIAL_FILE
 from ..vision import TankGrid, VisionConfig, detect, height_map
@@ -291,7 +292,7 @@ def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: 
     own_pool = None
     try:
         if pool is None and cfg.workers > 1 and len(jobs) > 1:
-            own_pool = pool = mp.get_context("fork").Pool(cfg.workers)
+            own_pool = pool = mp.get_context("fork").Pool(cfg.workers, initializer=exit_with_parent)
         results = pool.imap(_worker, [j for j in jobs if j[0].is_dir()]) if pool is not None \
             else (_worker(j) for j in jobs if j[0].is_dir())
         trials: list[dict] = []
