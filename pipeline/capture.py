@@ -6,7 +6,7 @@ import sys
 
 from diffusivegrain.capture import build_plan, run_capture
 from diffusivegrain.capture.runner import capture_workers
-from diffusivegrain.config import load_params
+from diffusivegrain.config import ParamsError, load_params
 from diffusivegrain.rig.factory import rig_from_params
 from diffusivegrain.tracking import stage_run
 
@@ -44,4 +44,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except ParamsError as e:
+        sys.exit(f"capture: error: {e}")
