@@ -391,27 +391,35 @@ SECTIONS: dict[str, type[Section]] = {
 
 
 def _describe(e: ValidationError, prefix: str = "") -> str:
-    lines = []
+    """``key.path: message, got value`` per bad key; the members of a union are joined with "or"."""
+    found: dict[str, tuple[list[str], Any]] = {}
     for err in e.errors():
         path = prefix
         for part in err["loc"]:
             if isinstance(part, int):
                 path += f"[{part}]"
-            elif part in ("int", "float", "str", "bool", "list[...]", "dict[...]") or part.startswith(
-                    ("literal[", "constrained-", "function-")):
-                continue  # the member tags of a union, not keys
+            elif part == "[key]" or part in ("int", "float", "str", "bool") or part.startswith(
+                    ("literal[", "constrained-", "function-", "list[", "dict[")):
+                continue  # a dict key's or a union member's tag, not a key
             else:
                 path += f".{part}" if path else part
         msg = err["msg"].replace("Input should be", "must be").replace("Value error, ", "")
+        msg = msg.replace("String should", "must").replace("List should", "must").replace(" after validation", "")
+        got = err.get("input", None) if err["type"] not in ("value_error", "missing", "extra_forbidden") else None
         key, sep, rest = msg.partition(": ")
         if err["type"] == "value_error" and sep and " " not in key:  # "sub.key: message" from a check
             path, msg = f"{path}.{key}" if path else key, rest
-        if err["type"] == "extra_forbidden":
-            msg = "unknown key"
-        elif err["type"] != "value_error" and "input" in err:
-            msg += f", got {err['input']!r}"
-        lines.append(f"{path}: {msg}" if path else msg)
-    return "; ".join(dict.fromkeys(lines))
+        msg = {"extra_forbidden": "unknown key", "missing": "missing"}.get(err["type"], msg)
+        if err["loc"] and err["loc"][-1] == "[key]":
+            msg = f"unknown key ({msg.replace('must be', 'known:')})"
+            got = None
+        found.setdefault(path, ([], got))[0].append(msg)
+    out = []
+    for path, (msgs, got) in found.items():
+        msgs = list(dict.fromkeys(msgs))
+        text = msgs[0] + "".join(" or " + m.removeprefix("must be ") for m in msgs[1:])
+        out.append(f"{path or '<root>'}: {text}" + (f", got {got!r}" if got is not None else ""))
+    return "; ".join(out)
 
 
 def validate_section(name: str, values: dict | None) -> None:

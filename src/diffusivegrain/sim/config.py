@@ -1,4 +1,4 @@
-"""Typed simulator configuration (params.yaml section ``sim``)."""
+"""Typed simulator configuration (params section ``sim``, params_stages.yaml)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
