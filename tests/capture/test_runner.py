@@ -6,6 +6,8 @@ import textwrap
 import pytest
 
 from diffusivegrain.capture import build_plan, run_capture
+from diffusivegrain.capture.protocols import TrialSpec
+from diffusivegrain.rig import ActionCommand, ObstacleSpec, TrialSetup
 from diffusivegrain.raw import iter_trials, load_manifest
 from diffusivegrain.raw.format import INCOMPLETE_DIR
 from diffusivegrain.sim import SimConfig, SimRig
@@ -106,7 +108,11 @@ def test_kill_9_leaves_nothing_that_looks_complete(tmp_path):
 def test_worker_processes_capture_the_same_trials(tmp_path, rig):
     import hashlib
 
-    plan = tiny_plan(seed=4)
+    # a robot trial with an obstacle contact first: the next trial must not inherit its events
+    tiny = tiny_plan(seed=4)
+    contact = TrialSpec("robot", 90, 0, TrialSetup("robot", 20.0, (ObstacleSpec(232.5, 285.0),), 0.0, (300.0, 200.0), 3),
+                        (ActionCommand("AF"),))
+    plan = {"robot": [contact, *tiny["robot"]], "manipulator": tiny["manipulator"]}
     one = run_capture(rig, plan, tmp_path / "one", "smoke", progress=False)
     two = run_capture(rig, plan, tmp_path / "two", "smoke", progress=False, workers=2,
                       rig_params={"rig": {"type": "sim"}, "sim": {}})
@@ -115,11 +121,13 @@ def test_worker_processes_capture_the_same_trials(tmp_path, rig):
 
     def digest(root):
         return {p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
-                for p in sorted(root.rglob("*.png"))}
+                for p in sorted(root.rglob("*")) if p.is_file() and p.name != "trial.json"}  # trial.json: capture times
 
-    assert digest(tmp_path / "one") == digest(tmp_path / "two")
+    one_d, two_d = digest(tmp_path / "one"), digest(tmp_path / "two")
+    assert sum(k.endswith("ground_truth.jsonl") for k in one_d) == 4
+    assert one_d == two_d  # frames and ground truth
     assert len(run_capture(rig, plan, tmp_path / "two", "smoke", progress=False, workers=2,
-                           rig_params={"rig": {"type": "sim"}, "sim": {}}).skipped) == 3
+                           rig_params={"rig": {"type": "sim"}, "sim": {}}).skipped) == 4
 
 
 def test_capture_workers_param():
@@ -190,3 +198,19 @@ def test_workers_exit_when_the_capture_process_is_killed(tmp_path):
         alive = [pid for pid in alive if os.path.exists(f"/proc/{pid}") and
                  (open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z")]
     assert not alive, f"orphaned capture workers: {alive}"
+
+
+def test_trials_of_another_physics_are_listed_and_pruned_as_orphans(tmp_path, rig, monkeypatch):
+    import diffusivegrain.sim.rig as simrig
+    from diffusivegrain.capture.runner import orphaned_trials, prune_orphans
+
+    plan = {"robot": tiny_plan()["robot"]}
+    run_capture(rig, plan, tmp_path, "smoke", progress=False)
+    assert orphaned_trials(tmp_path, plan, rig.signature()) == []
+    monkeypatch.setattr(simrig, "PHYSICS_VERSION", simrig.PHYSICS_VERSION + 1)
+    old = [p for p, _ in orphaned_trials(tmp_path, plan, rig.signature())]
+    assert old == sorted((tmp_path / "robot").glob("robot-*")) and len(old) == 1
+    assert orphaned_trials(tmp_path, {"manipulator": tiny_plan()["manipulator"]}, rig.signature()) == []
+    pruned = prune_orphans(tmp_path, plan, rig.signature())
+    assert [p for p, _ in pruned] == old and all(size > 0 for _, size in pruned)
+    assert not any(p.exists() for p in old)

@@ -1,5 +1,6 @@
 """The simulated rig through the Rig interface: determinism, magnitudes, robot action ordering."""
 import math
+import pathlib
 
 import numpy as np
 import pytest
@@ -33,13 +34,23 @@ def test_same_seed_gives_the_same_frames(rig):
     assert a[-1].tobytes() != c[-1].tobytes()
 
 
-def test_signature_covers_settings_and_simulator_code(monkeypatch):
+def test_signature_covers_settings_and_the_physics_version_not_the_source(monkeypatch):
     import diffusivegrain.sim.rig as simrig
 
     base = SimRig(SimConfig()).signature()
     assert SimRig(SimConfig.from_dict({"sand": {"relax": 0.3}})).signature() != base
-    monkeypatch.setattr(simrig, "_source_digest", lambda: "another simulator")
+    monkeypatch.setattr(pathlib.Path, "read_bytes", lambda self: b"# an edited comment")
+    assert SimRig(SimConfig()).signature() == base  # editing sim/ source alone keeps the trial ids
+    monkeypatch.setattr(simrig, "PHYSICS_VERSION", simrig.PHYSICS_VERSION + 1)
     assert SimRig(SimConfig()).signature() != base  # a physics change gives new trial ids
+
+
+def test_reset_clears_the_previous_trials_events(rig):
+    rig.reset(TrialSetup("robot", 20.0, (ObstacleSpec(232.5, 285.0),), 0.0, (300.0, 200.0), 3))
+    rig.execute(ActionCommand("AF"))
+    assert any(e.startswith("leg_obstacle_contact") for e in rig.ground_truth()["events"])
+    rig.reset(TrialSetup("robot", 20.0, (), 0.0, (300.0, 200.0), 3))
+    assert rig.ground_truth()["events"] == []
 
 
 def test_depth_frames_look_like_a_d435(rig):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import platform
+import shutil
 import time
 from concurrent.futures import FIRST_EXCEPTION, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -77,6 +78,37 @@ def capture_trial(rig: Rig, spec: TrialSpec, raw_root: Path, trial_id: str | Non
             "rig": {"name": rig.name, "type": rig.rig_type, "versions": rig.versions()},
             "software": software_versions(),
         })
+
+
+def orphaned_trials(raw_root: str | Path, plan: dict[str, list[TrialSpec]], signature: str) -> list[tuple[Path, int]]:
+    """Complete simulated trials of the plan's protocols whose ids the plan no longer produces
+    (captured under other sim settings or another physics version), each with its size in bytes.
+    Real-rig trials are never listed."""
+    raw_root = Path(raw_root)
+    out = []
+    for protocol, specs in plan.items():
+        wanted = {s.trial_id(signature) for s in specs}
+        folder = raw_root / protocol
+        if not folder.is_dir():
+            continue
+        for path in sorted(folder.iterdir()):
+            if not path.is_dir() or path.name in wanted:
+                continue
+            try:
+                rig_type = RawTrial(path).meta["rig"]["type"]
+            except (RawFormatError, KeyError):
+                continue
+            if rig_type == "sim":
+                out.append((path, sum(f.stat().st_size for f in path.rglob("*") if f.is_file())))
+    return out
+
+
+def prune_orphans(raw_root: str | Path, plan: dict[str, list[TrialSpec]], signature: str) -> list[tuple[Path, int]]:
+    """Delete :func:`orphaned_trials`; returns each deleted trial with its size in bytes."""
+    pruned = orphaned_trials(raw_root, plan, signature)
+    for path, _ in pruned:
+        shutil.rmtree(path)
+    return pruned
 
 
 def capture_workers(value: int | str, rig_type: str) -> int:

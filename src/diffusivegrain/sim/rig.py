@@ -2,12 +2,10 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 import hashlib
 import json
 import math
 import platform
-from pathlib import Path
 
 import numpy as np
 
@@ -22,14 +20,10 @@ from .world import BODY_LEG_OFFSETS, Pose, SimWorld
 
 
 PARK_Y_MM = 2000.0  # gantry park position, beyond the camera's view
-
-
-@functools.lru_cache(maxsize=1)
-def _source_digest() -> str:
-    h = hashlib.sha256()
-    for path in sorted(Path(__file__).parent.glob("*.py")):
-        h.update(path.name.encode() + b"\0" + path.read_bytes())
-    return h.hexdigest()
+# Version of the simulated physics and rendering: bump it with every change to sim/ that changes
+# what a trial produces (frames or ground truth), so trials from the old physics get new ids.
+# Edits that change no output (comments, refactors) keep it, and keep every captured trial.
+PHYSICS_VERSION = 2
 
 
 class SimRig(Rig):
@@ -47,9 +41,10 @@ class SimRig(Rig):
 
     # --- Rig contract -------------------------------------------------------------------
     def signature(self) -> str:
-        """Physics and camera settings and the simulator's code: trials captured under other
-        settings or another simulator get other ids, so a resumed capture never mixes them."""
-        blob = json.dumps({"config": dataclasses.asdict(self.cfg), "code": _source_digest()}, sort_keys=True)
+        """Physics and camera settings and :data:`PHYSICS_VERSION`: trials captured under other
+        settings or another physics version get other ids, so a resumed capture never mixes them."""
+        blob = json.dumps({"config": dataclasses.asdict(self.cfg), "physics_version": PHYSICS_VERSION},
+                          sort_keys=True)
         return "sim:" + hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     @property
@@ -75,8 +70,8 @@ class SimRig(Rig):
         return self.camera.calib
 
     def versions(self) -> dict[str, str]:
-        return {"simulator": f"diffusivegrain.sim {__version__}", "python": platform.python_version(),
-                "numpy": np.__version__}
+        return {"simulator": f"diffusivegrain.sim {__version__} physics {PHYSICS_VERSION}",
+                "python": platform.python_version(), "numpy": np.__version__}
 
     def reset(self, setup: TrialSetup) -> None:
         if not self._connected:
@@ -86,6 +81,7 @@ class SimRig(Rig):
         rng = np.random.default_rng(setup.terrain_seed)
         self._render_rng = np.random.default_rng([setup.terrain_seed, 1])
         self.kind = setup.kind
+        self.last_events = []  # events belong to the trial's last action, not the previous trial's
         self.world = w = SimWorld(self.cfg, setup.slope_deg, rng)
         self.camera = DepthCamera(self.cfg.camera, self.cfg.tank_mm, setup.slope_deg)
         w.groom()
