@@ -19,9 +19,17 @@ sim:
     thin_flow_stop_angle_deg: 32.76
     h_stop_length_mm: 0.39
     flow_depth_mm: 5.0
-    obstacle_friction_deg: 27.0
+    obstacle_friction_deg: 27.0     # Coulomb friction of an obstacle's base on the sand (mu ~ 0.5)
+    max_slope_deg: 24.0             # steeper slopes are refused: the model does not represent them
     groom_amplitude_mm: 1.0
     groom_wavelength_mm: 60.0
+  obstacle:         # identified by benchmarks/calibrate_sim.py within declared bounds (see there)
+    pla_density_g_cm3: 1.24         # printed hemispheres: PLA
+    print_fill: 0.25                # solid fraction (walls + infill), identified in [0.15, 1.0]
+    rock_density_g_cm3: 2.65        # rocks: granite
+    embed_mm: 3.0                   # burial below the surface, identified in [0, 8]
+    rft_n_cm3: 0.05                 # resistive-force coefficient (Li, Zhang & Goldman 2013), identified in [0.02, 0.5]
+    restitution: 0.3                # obstacle-obstacle impacts
   leg:
     radius_mm: 30.0
     width_mm: 15.0
@@ -32,7 +40,7 @@ sim:
     throw_distance_mm: 25.0
     throw_spread_mm: 18.0
   robot:
-    stride_mm: 14.0
+    stride_mm: 54.0                 # identified against the AF fore-aft change, in [5, pi R = 94.2]
     passive_drag_ratio: 12.0
     gravity_slip_mm: 2.0
   camera:
@@ -106,7 +114,7 @@ capture:
       lone_trials: 7
       gaps_cm: [0, 2, 4, 6, 8]
       radius_mm: 25.0
-      leg_offset_mm: 50.0           # reference obstacle 5 cm up-slope of the leg's hub
+      leg_offset_mm: 40.0           # reference obstacle 4 cm up-slope of the leg's hub (identified in [35, 60])
       directions: [fore_aft, lateral]   # fore_aft: neighbour down the incline; also: fore_aft_up
     pre_robot:        # paper Sec. 3: 6 actions x 3 trials
       trials_per_action: 3

@@ -27,7 +27,7 @@ GAPS_CM = [0, 2, 4, 8]
 
 def parse_variant(text: str) -> tuple[dict, float]:
     sim: dict = {}
-    leg_offset = 50.0
+    leg_offset = 40.0
     if text == "baseline":
         return sim, leg_offset
     for item in text.split(","):

@@ -88,10 +88,12 @@ def test_obstacle_near_the_leg_moves_centimetres(rig):
 
 def test_terrain_memory_same_pose_same_action_different_outcome(rig):
     moves = []
-    for seed in (1, 2, 3):
-        _, gt = run_manipulator(rig, seed, [ObstacleSpec(300, 335)])
-        moves.append(300 + 35 - gt["obstacles"][0]["y"] - 300 + 300)
-    assert max(moves) - min(moves) > 1.0  # millimetres of spread from terrain alone
+    for seed in (1, 2, 3, 4, 5):  # five terrain histories, one obstacle pose, one action
+        _, gt = run_manipulator(rig, seed, [ObstacleSpec(300, 305)])
+        o = gt["obstacles"][0]
+        moves.append(math.hypot(o["x"] - 300, o["y"] - 305))
+    assert min(moves) > 5.0
+    assert np.std(moves) > 0.05 * np.mean(moves)  # terrain alone spreads the outcome
 
 
 def robot_change(rig, action, seed):

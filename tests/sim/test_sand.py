@@ -126,3 +126,16 @@ def test_a_rock_shields_the_sand_behind_it():
     assert behind_free > 300.0  # the heap's runout reaches the strip on bare sand
     assert behind_rock < 0.5 * behind_free  # the rock stops it or sends it round
     assert v1 == pytest.approx(v0) and w1 == pytest.approx(w0)
+
+
+def test_a_dropped_heap_rests_at_the_angle_of_repose():
+    w = SimWorld(SimConfig(), 0.0, np.random.default_rng(0))
+    X, Y = np.meshgrid((np.arange(w.sand.nx) + 0.5) * w.sand.dx, (np.arange(w.sand.ny) + 0.5) * w.sand.dx)
+    w.sand.h[:] = np.clip(60.0 - np.hypot(X - 300, Y - 300), 0, None) * 2.0  # a 63 deg, 120 mm cone
+    v0 = w.sand.volume_mm3
+    w.sand.settle()
+    gy, gx = np.gradient(w.sand.h, w.sand.dx)
+    flank = (w.sand.h > 3.0) & (w.sand.h < w.sand.h.max() - 3.0)
+    angle = math.degrees(math.atan(np.median(np.hypot(gx, gy)[flank])))
+    assert 21.0 <= angle <= 23.0  # glass beads: 21-23 deg for a heap's face
+    assert w.sand.volume_mm3 == pytest.approx(v0)

@@ -13,6 +13,10 @@ class SandConfig:
     # limit below. Thinner moving layers stop at steeper slopes.
     angle_of_repose_deg: float = 20.9  # thick flowing layers stop below this slope (theta_1)
     angle_max_stability_deg: float = 29.0  # static sand starts to flow above this slope
+    # Steepest tank slope the model represents. Between the angle of repose and the angle of
+    # maximum stability a groomed bed is metastable; above ~24 deg here grooming's relief sets off
+    # tank-wide avalanches, so a steeper trial would silently run on another slope: refused.
+    max_slope_deg: float = 24.0
     # Pouliquen's h_stop law for agitated sand: tan theta_stop(h) = tan theta_1 +
     # (tan theta_2 - tan theta_1) / (1 + h / L), h the moving-layer thickness, capped at
     # angle_max_stability_deg; theta_2 = 32.76 deg, L = 1.3 d (Forterre & Pouliquen 2003, glass
@@ -22,9 +26,24 @@ class SandConfig:
     flow_depth_mm: float = 5.0  # thickness of the flowing surface layer (~15 grain diameters)
     relax: float = 0.4
     tol_mm: float = 0.01
-    obstacle_friction_deg: float = 27.0  # rock/PLA on glass beads, mu ~ 0.5: slides on steeper support
+    obstacle_friction_deg: float = 27.0  # rock/PLA on glass beads, mu ~ 0.5: Coulomb friction of the base
     groom_amplitude_mm: float = 1.0  # random perturbation of the groomed surface
     groom_wavelength_mm: float = 60.0
+
+
+@dataclass(frozen=True)
+class ObstacleConfig:
+    """Make-up and mechanics of the obstacles (declared bounds and sources: benchmarks/calibrate_sim.py)."""
+
+    pla_density_g_cm3: float = 1.24  # printed hemispheres: PLA (NatureWorks Ingeo 4043D datasheet)
+    print_fill: float = 0.25  # solid fraction of a printed hemisphere (walls + infill); identified
+    rock_density_g_cm3: float = 2.65  # irregular rocks: granite
+    embed_mm: float = 3.0  # burial of a placed obstacle below the sand surface; identified
+    # granular resistive-force coefficient (Li, Zhang & Goldman 2013): horizontal stress per depth
+    # on a face moving through the sand; drag of the flowing layer and resistance of the buried
+    # part are F = rft_n_cm3 * width * depth^2 / 2; identified
+    rft_n_cm3: float = 0.05
+    restitution: float = 0.3  # obstacle-obstacle impacts in sand: estimate, not identified
 
 
 @dataclass(frozen=True)
@@ -46,7 +65,7 @@ class RobotConfig:
     length_mm: float = 150.0
     leg_x_mm: float = 67.5  # lateral offset of leg centres
     leg_y_mm: float = 60.0  # fore-aft offset of leg centres
-    stride_mm: float = 14.0  # forward travel of an unloaded active leg per sand interaction
+    stride_mm: float = 54.0  # forward travel of a rotating leg per interaction before slip; identified
     passive_drag_ratio: float = 12.0  # planted leg resistance / rotating (fluidising) leg resistance
     gravity_slip_mm: float = 2.0  # down-slope slip per interaction with all legs rotating, at 20 deg
     slip_per_deg: float = 0.03  # extra slip per degree of local up-hill pitch beyond the slope
@@ -84,6 +103,7 @@ class CameraConfig:
 class SimConfig:
     tank_mm: tuple[float, float] = (600.0, 600.0)
     sand: SandConfig = field(default_factory=SandConfig)
+    obstacle: ObstacleConfig = field(default_factory=ObstacleConfig)
     leg: LegConfig = field(default_factory=LegConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
     manipulator: ManipulatorConfig = field(default_factory=ManipulatorConfig)
@@ -93,7 +113,7 @@ class SimConfig:
     @classmethod
     def from_dict(cls, d: dict | None) -> "SimConfig":
         d = dict(d or {})
-        subs = {"sand": SandConfig, "leg": LegConfig, "robot": RobotConfig,
+        subs = {"sand": SandConfig, "obstacle": ObstacleConfig, "leg": LegConfig, "robot": RobotConfig,
                 "manipulator": ManipulatorConfig, "camera": CameraConfig}
         kw = {}
         for f in fields(cls):

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from .config import ObstacleConfig
 from .sand import RockMap
 
 
@@ -20,11 +21,14 @@ class Obstacle:
     shape: np.ndarray = field(default_factory=lambda: np.ones(1))  # radial profile r(theta)/radius, rocks only
     z_base: float = 0.0  # sand level under the obstacle (mm)
     embed_mm: float = 3.0
+    density_g_cm3: float = 0.5  # bulk density (material x solid fraction)
 
     @classmethod
-    def make(cls, x: float, y: float, kind: str, radius: float, shape_seed: int) -> "Obstacle":
+    def make(cls, x: float, y: float, kind: str, radius: float, shape_seed: int,
+             material: ObstacleConfig = ObstacleConfig()) -> "Obstacle":
         if kind == "hemisphere":
-            return cls(x, y, radius, kind)
+            return cls(x, y, radius, kind, embed_mm=material.embed_mm,
+                       density_g_cm3=material.pla_density_g_cm3 * material.print_fill)
         if kind != "rock":
             raise ValueError(f"obstacle kind must be 'hemisphere' or 'rock', got {kind!r}")
         rng = np.random.default_rng(shape_seed)
@@ -35,7 +39,8 @@ class Obstacle:
             r += rng.normal(0, 0.22 / k) * np.cos(k * th + rng.uniform(0, 2 * np.pi))
         r += rng.normal(0, 0.12) * np.cos(2 * th + rng.uniform(0, 2 * np.pi))
         r = np.clip(r, 0.55, 1.5)
-        return cls(x, y, radius, kind, height_ratio=float(rng.uniform(0.55, 0.95)), shape=r)
+        return cls(x, y, radius, kind, height_ratio=float(rng.uniform(0.55, 0.95)), shape=r,
+                   embed_mm=material.embed_mm, density_g_cm3=material.rock_density_g_cm3)
 
     def radial_limit(self, theta: np.ndarray) -> np.ndarray:
         if self.kind == "hemisphere":
@@ -70,8 +75,10 @@ class Obstacle:
         return np.where(rho < lim, prof - self.embed_mm, -1.0)
 
     @property
-    def mass_proxy(self) -> float:
-        return self.radius ** 3 * self.height_ratio
+    def mass_g(self) -> float:
+        """Half-ellipsoid over the outline: (2/3) x outline area x peak height, times the density."""
+        area_mm2 = math.pi * self.radius ** 2 * float(np.mean(self.shape ** 2))
+        return 2.0 / 3.0 * area_mm2 * self.radius * self.height_ratio * 1e-3 * self.density_g_cm3
 
 
 def rock_map(obstacles: list[Obstacle], sand_h: np.ndarray, dx: float) -> RockMap:
@@ -124,10 +131,17 @@ def _contact(A: Obstacle, B: Obstacle) -> tuple[float, float, float]:
     return n[0], n[1], d - ra - rb
 
 
-def collide(obstacles: list[Obstacle], disp: np.ndarray, passes: int = 4) -> int:
-    """Perfectly inelastic, frictionless contacts: where a step would close the gap between two
-    obstacles, their velocities along the contact normal are replaced by the momentum-weighted
-    common one (mass ~ volume). Modifies ``disp`` (K, 2) in place; returns the contacts made."""
+def collide(obstacles: list[Obstacle], disp: np.ndarray, damping: np.ndarray, slack: np.ndarray,
+            passes: int = 4) -> int:
+    """Quasi-static contacts in the flow: where a step would close the gap between two obstacles,
+    they move on together along the contact normal (frictionless across it).
+
+    Each obstacle is dragged by the flow with a force that falls linearly from its full drag to 0
+    as it reaches the flow's displacement t, ``F = c (t - v)`` (``damping`` c, N/mm), against its
+    Coulomb resistance; ``disp`` is its free displacement ``v = t - F_r / c``, and ``slack`` the
+    force still needed to start one the flow cannot move (F_r - F_drag, else 0). In contact the
+    forces add: ``v = (c_a v_a + c_b v_b - slack_a - slack_b) / (c_a + c_b)``, never backwards.
+    Modifies ``disp`` (K, 2) in place; returns the contacts made."""
     contacts = 0
     for _ in range(passes):
         changed = False
@@ -139,12 +153,16 @@ def collide(obstacles: list[Obstacle], disp: np.ndarray, passes: int = 4) -> int
                 vb = disp[b, 0] * nx + disp[b, 1] * ny
                 if va - vb <= max(gap, 0.0) + 1e-9:  # not approaching, or stops short of touching
                     continue
-                ma, mb = A.mass_proxy, B.mass_proxy
-                # the free approach closes the gap; beyond it they move together
                 free = max(gap, 0.0)
                 frac = free / (va - vb)
                 va_f, vb_f = va * frac, vb * frac
-                common = (ma * (va - va_f) + mb * (vb - vb_f)) / (ma + mb)
+                ca, cb = damping[a], damping[b]
+                if va > 0:  # A pushes B along +n
+                    push = ca * (va - va_f) + cb * max(vb - vb_f, 0.0) - slack[b]
+                    common = max(push, 0.0) / (ca + cb) if ca + cb > 0 else 0.0
+                else:  # B pushes A along -n
+                    push = cb * (vb_f - vb) + ca * max(va_f - va, 0.0) - slack[a]
+                    common = -max(push, 0.0) / (ca + cb) if ca + cb > 0 else 0.0
                 disp[a, 0] += (va_f + common - va) * nx
                 disp[a, 1] += (va_f + common - va) * ny
                 disp[b, 0] += (vb_f + common - vb) * nx
@@ -154,6 +172,43 @@ def collide(obstacles: list[Obstacle], disp: np.ndarray, passes: int = 4) -> int
         if not changed:
             break
     return contacts
+
+
+def impact(obstacles: list[Obstacle], k: int, ux: float, uy: float, dist: float, restitution: float) -> np.ndarray:
+    """Displacements after obstacle k is struck to slide ``dist`` along unit (ux, uy) on the sand.
+
+    Sliding against Coulomb friction, a body's slide length goes with its speed squared. If k
+    reaches another obstacle on the way, the impact along the contact normal exchanges momentum
+    with ``restitution`` e: v_k' = v (m_k - e m_j) / (m_k + m_j), v_j' = v m_k (1 + e) / (m_k + m_j).
+    One impact per strike (the struck body's partner may not strike a third)."""
+    disp = np.zeros((len(obstacles), 2))
+    disp[k] = (ux * dist, uy * dist)
+    A = obstacles[k]
+    best = None
+    for j, B in enumerate(obstacles):
+        if j == k:
+            continue
+        nx, ny, gap = _contact(A, B)
+        along = ux * nx + uy * ny
+        if along <= 1e-9 or max(gap, 0.0) >= dist * along:
+            continue
+        reach = max(gap, 0.0) / along  # slide length to contact
+        if best is None or reach < best[0]:
+            best = (reach, j, nx, ny, along)
+    if best is None:
+        return disp
+    reach, j, nx, ny, along = best
+    ma, mb = A.mass_g, obstacles[j].mass_g
+    speed = math.sqrt(dist - reach)  # in units where slide length = speed^2
+    vn, vt = speed * along, (ux - along * nx, uy - along * ny)  # normal speed, tangential direction
+    vn_a = vn * (ma - restitution * mb) / (ma + mb)
+    vn_b = vn * ma * (1 + restitution) / (ma + mb)
+    ta = (speed * vt[0], speed * vt[1])
+    va = (ta[0] + vn_a * nx, ta[1] + vn_a * ny)
+    sa = math.hypot(*va)
+    disp[k] = (ux * reach + va[0] * sa, uy * reach + va[1] * sa)  # slide length |v|^2 along v
+    disp[j] = (nx * vn_b * abs(vn_b), ny * vn_b * abs(vn_b))
+    return disp
 
 
 def resolve_contacts(obstacles: list[Obstacle], iterations: int = 4) -> int:
@@ -170,7 +225,7 @@ def resolve_contacts(obstacles: list[Obstacle], iterations: int = 4) -> int:
                     continue
                 any_c = True
                 contacts += 1
-                ma, mb = A.mass_proxy, B.mass_proxy
+                ma, mb = A.mass_g, B.mass_g
                 fa, fb = mb / (ma + mb), ma / (ma + mb)
                 A.x += nx * gap * fa
                 A.y += ny * gap * fa

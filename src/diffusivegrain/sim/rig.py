@@ -23,7 +23,7 @@ PARK_Y_MM = 2000.0  # gantry park position, beyond the camera's view
 # Version of the simulated physics and rendering: bump it with every change to sim/ that changes
 # what a trial produces (frames or ground truth), so trials from the old physics get new ids.
 # Edits that change no output (comments, refactors) keep it, and keep every captured trial.
-PHYSICS_VERSION = 2
+PHYSICS_VERSION = 3
 
 
 class SimRig(Rig):
@@ -78,6 +78,12 @@ class SimRig(Rig):
             raise DeviceNotConnectedError("sim rig: not connected")
         if setup.kind not in ("manipulator", "robot"):
             raise ValueError(f"setup.kind must be 'manipulator' or 'robot', got {setup.kind!r}")
+        top = self.cfg.sand.max_slope_deg
+        if not 0.0 <= setup.slope_deg <= top:
+            raise ValueError(
+                f"sim rig: slope {setup.slope_deg} deg (capture.slope_deg, or the protocol's slope_deg) is "
+                f"outside 0..{top} deg, the slopes the simulator represents (sim.sand.max_slope_deg); above it "
+                f"a groomed bed between the angle of repose and of maximum stability does not stay put")
         rng = np.random.default_rng(setup.terrain_seed)
         self._render_rng = np.random.default_rng([setup.terrain_seed, 1])
         self.kind = setup.kind
@@ -86,7 +92,8 @@ class SimRig(Rig):
         self.camera = DepthCamera(self.cfg.camera, self.cfg.tank_mm, setup.slope_deg)
         w.groom()
         for spec in setup.obstacles:
-            w.place_obstacle(Obstacle.make(spec.x_mm, spec.y_mm, spec.kind, spec.radius_mm, spec.shape_seed))
+            w.place_obstacle(Obstacle.make(spec.x_mm, spec.y_mm, spec.kind, spec.radius_mm, spec.shape_seed,
+                                          self.cfg.obstacle))
         heading = math.pi / 2 + math.radians(setup.orientation_deg)
         if setup.start_xy_mm is None and setup.kind == "robot":
             raise ValueError("sim rig: a robot trial needs setup.start_xy_mm")

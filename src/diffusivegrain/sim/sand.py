@@ -307,8 +307,8 @@ class SandBed:
     ):
         if not 0 <= slope_deg < angle_max_stability_deg:
             raise ValueError(
-                f"sim.slope_deg={slope_deg} must be below the angle of maximum stability "
-                f"{angle_max_stability_deg}"
+                f"sand bed: slope {slope_deg} deg must be in [0, sim.sand.angle_max_stability_deg = "
+                f"{angle_max_stability_deg})"
             )
         if angle_of_repose_deg > angle_max_stability_deg:
             raise ValueError("sim.sand: angle_of_repose_deg must not exceed angle_max_stability_deg")

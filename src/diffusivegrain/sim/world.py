@@ -12,13 +12,14 @@ import numpy as np
 
 from ..geometry import DANGER_HALF_ANGLE, body_to_tank, wrap_angle
 from .config import SimConfig
-from .obstacles import Obstacle, collide, resolve_contacts, rock_map
+from .obstacles import Obstacle, collide, impact, resolve_contacts, rock_map
 from .sand import SandBed, fit_plane
 
 BODY_LEG_OFFSETS = {  # body frame (x right, y forward), in units of (leg_x, leg_y)
     "LF": (-1.0, 1.0), "RF": (1.0, 1.0), "LH": (-1.0, -1.0), "RH": (1.0, -1.0),
 }
 SETTLE_CHUNK = 24  # flow iterations between obstacle updates
+G_M_S2 = 9.81
 
 
 @dataclass
@@ -161,8 +162,8 @@ class SimWorld:
             ob.z_base = self.sand_height_at(ob.x, ob.y)
 
     def settle(self, max_chunks: int = 400) -> tuple[int, float]:
-        """Let the avalanche run out; obstacles ride the flowing layer, slide off undermined
-        support, and collide."""
+        """Let the avalanche run out; obstacles are dragged by the flowing layer against their
+        Coulomb resistance (:meth:`_flow_mechanics`), slide off undermined support, and collide."""
         self.sand.seed_unstable()
         if not self.obstacles:
             it, moved, _ = self.sand.relax(max_iters=max_chunks * SETTLE_CHUNK)
@@ -176,9 +177,10 @@ class SimWorld:
             if rocks is None or np.abs(pos - at).max() > 0.25 * self.sand.dx:  # footprints moved
                 rocks = rock_map(self.obstacles, self.sand.h, self.sand.dx)
                 at = pos
-            it, moved, disp = self.sand.relax(rocks, SETTLE_CHUNK)
+            it, moved, tracer = self.sand.relax(rocks, SETTLE_CHUNK)
             total_it += it
             total_moved += moved
+            disp, damping, slack = self._flow_mechanics(tracer)
             slid = False
             for k, ob in enumerate(self.obstacles):
                 if not (slid_last[k] or self._flow_near(ob)):
@@ -188,7 +190,7 @@ class SimWorld:
                 slid |= slid_last[k]
                 disp[k, 0] += sx
                 disp[k, 1] += sy
-            hit = collide(self.obstacles, disp)
+            hit = collide(self.obstacles, disp, damping, slack)
             for ob, (ddx, ddy) in zip(self.obstacles, disp):
                 self._move_in_tank(ob, float(ddx), float(ddy))
             if resolve_contacts(self.obstacles) or hit:
@@ -199,6 +201,48 @@ class SimWorld:
                 break
         self._update_obstacle_bases()
         return total_it, total_moved
+
+    def _flow_mechanics(self, tracer: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each obstacle's displacement in the flow, from the surface layer's displacement t (the
+        tracer displacement, counted once per transferred volume) and a force balance.
+
+        Drag: granular resistive force theory (Li, Zhang & Goldman 2013) on the obstacle's face
+        in the moving layer, ``F_d = rft * w * h^2 / 2``, w the obstacle's width and h the moving
+        layer's thickness beside it (sand eroded or deposited since the bed was last at rest),
+        up to the obstacle's exposed height. It falls linearly to 0 as the obstacle catches up
+        with the layer, ``F = F_d (1 - v / t)``. Resistance: Coulomb friction of the base,
+        ``mu m g cos(slope)``, plus the buried part's resistance ``rft * w * embed^2 / 2``, less
+        the weight's down-slope component along the motion. Balance: ``v = t (1 - F_r / F_d)``,
+        0 when the flow cannot overcome the resistance. Returns the displacements, the dampings
+        ``F_d / |t|`` (N/mm) and the slacks ``max(F_r - F_d, 0)`` (N) for :func:`collide`."""
+        O = self.cfg.obstacle
+        K = len(self.obstacles)
+        disp = np.zeros((K, 2))
+        damping = np.zeros(K)
+        slack = np.zeros(K)
+        rft = O.rft_n_cm3 * 1e-3  # N/mm^3
+        mu = math.tan(math.radians(self.cfg.sand.obstacle_friction_deg))
+        moved_layer = np.abs(self.sand.h - self.sand.h_rest)
+        dx = self.sand.dx
+        for k, ob in enumerate(self.obstacles):
+            weight = ob.mass_g * 1e-3 * G_M_S2
+            width = 2.0 * ob.radius
+            r = ob.max_radius + dx
+            j0, j1 = max(int((ob.x - r) / dx), 0), min(int((ob.x + r) / dx) + 1, self.sand.nx)
+            i0, i1 = max(int((ob.y - r) / dx), 0), min(int((ob.y + r) / dx) + 1, self.sand.ny)
+            layer = float(moved_layer[i0:i1, j0:j1].max()) if j1 > j0 and i1 > i0 else 0.0
+            h = min(layer, max(ob.peak_height, 0.0))
+            f_drag = 0.5 * rft * width * h * h
+            t = math.hypot(*tracer[k])
+            uy = tracer[k, 1] / t if t > 0 else 0.0
+            f_res = (mu * weight * self.sand.cos_phi + 0.5 * rft * width * ob.embed_mm ** 2
+                     + uy * weight * self.sand.sin_phi)  # up-slope motion lifts the weight
+            f_res = max(f_res, 0.0)
+            slack[k] = max(f_res - f_drag, 0.0)
+            if t > 0 and f_drag > f_res:
+                disp[k] = tracer[k] * (1.0 - f_res / f_drag)
+                damping[k] = f_drag / t
+        return disp, damping, slack
 
     def _move_in_tank(self, ob: Obstacle, ddx: float, ddy: float) -> None:
         ob.x = min(max(ob.x + ddx, ob.radius), self.cfg.tank_mm[0] - ob.radius)
@@ -227,23 +271,28 @@ class SimWorld:
         dist = min(dx, dx * (tan_s - tan_f) / tan_f)
         return -dist * ex / tan_s, -dist * ey / tan_s
 
-    def leg_hits(self, x: float, y: float, heading: float) -> list[int]:
-        """Obstacles whose footprint the leg's sweep (arc chord x leg width) touches."""
+    def leg_hits(self, x: float, y: float, heading: float, furrow: bool = False) -> list[int]:
+        """Obstacles whose footprint the leg's sweep (arc chord x leg width) touches; with
+        ``furrow``, those on the furrow it ploughs behind the arc instead."""
         L = self.cfg.leg
         c, s_ = math.cos(heading), math.sin(heading)
         hits = []
         for k, ob in enumerate(self.obstacles):
             S = (ob.x - x) * c + (ob.y - y) * s_
             T = -(ob.x - x) * s_ + (ob.y - y) * c
-            if abs(S) < L.radius_mm + ob.max_radius * 0.6 and abs(T) < L.width_mm / 2 + ob.max_radius * 0.9:
+            if abs(T) >= L.width_mm / 2 + ob.max_radius * 0.9:
+                continue
+            on_chord = abs(S) < L.radius_mm + ob.max_radius * 0.6
+            on_furrow = not on_chord and L.radius_mm - L.effective_length_mm - ob.max_radius * 0.6 < S < 0
+            if on_furrow if furrow else on_chord:
                 hits.append(k)
         return hits
 
     def push_obstacle(self, k: int, heading: float, dist: float) -> None:
-        """The leg knocks obstacle k backward; bodies in the way share the push."""
-        disp = np.zeros((len(self.obstacles), 2))
-        disp[k] = (-dist * math.cos(heading), -dist * math.sin(heading))
-        collide(self.obstacles, disp)
+        """The leg knocks obstacle k backward to slide ``dist``; an obstacle in its way takes its
+        share through the impact (:func:`impact`)."""
+        disp = impact(self.obstacles, k, -math.cos(heading), -math.sin(heading), dist,
+                      self.cfg.obstacle.restitution)
         for ob, (ddx, ddy) in zip(self.obstacles, disp):
             self._move_in_tank(ob, float(ddx), float(ddy))
         resolve_contacts(self.obstacles)
@@ -259,7 +308,7 @@ class SimWorld:
         rep = InteractionReport()
         half = self.cfg.manipulator.leg_spacing_mm / 2
         for leg, (x, y) in self.leg_positions(self.manipulator, legs, half, 0.0).items():
-            for k in self.leg_hits(x, y, self.manipulator.phi):
+            for k in self.leg_hits(x, y, self.manipulator.phi) + self.leg_hits(x, y, self.manipulator.phi, furrow=True):
                 rep.events.append(f"leg_obstacle_contact:{leg}:{k}")
                 self.push_obstacle(k, self.manipulator.phi, 0.25 * self.cfg.leg.radius_mm * self._arc_frac(s_range))
         for p in range(self.cfg.leg.passes):
@@ -294,6 +343,9 @@ class SimWorld:
                     else:
                         events.append("stall")
                     stalled = True
+                self.push_obstacle(k, pose.phi, 0.25 * self.cfg.leg.radius_mm)
+            for k in self.leg_hits(*pos[leg], pose.phi, furrow=True):  # ploughed along behind the leg
+                events.append(f"leg_obstacle_contact:{leg}:{k}")
                 self.push_obstacle(k, pose.phi, 0.25 * self.cfg.leg.radius_mm)
         du = np.zeros(3) if stalled else self._body_motion(pose, legs, pos)
         return du, events
@@ -394,7 +446,21 @@ class SimWorld:
         loose = abs(self.sand_height_at(x, y))
         slip = R.slip_per_deg * max(0.0, math.degrees(pitch - groomed_pitch)) + R.loose_slip_per_mm * loose
         noise = 1.0 + R.stride_noise * float(self.rng.standard_normal())
-        return R.stride_mm * max(0.0, 1.0 - slip) * max(noise, 0.0)
+        return R.stride_mm * self.traction(groomed_pitch) * max(0.0, 1.0 - slip) * max(noise, 0.0)
+
+    def traction(self, pitch: float) -> float:
+        """Share of a rotating leg's stride left after holding the body on the incline.
+
+        Resistive-force theory (Li, Zhang & Goldman 2013): the sand's resistance to a leg grows
+        with depth up to the Coulomb yield stress, so the horizontal force the sand can return is
+        at most ``tan(theta_max)`` times the normal load, theta_max the angle of maximum
+        stability (the steepest slope static sand holds). Climbing at pitch p, the weight's
+        along-slope part ``W sin p`` uses ``tan p / tan theta_max`` of it, and the leg slips by that
+        share of its stride: none on the level, all of it as the slope nears theta_max (robots
+        on granular slopes slip more and fail near the sand's angle of repose: Marvi et al. 2014,
+        Science 346, 224). Down-hill legs keep their stride."""
+        tan_max = math.tan(math.radians(self.cfg.sand.angle_max_stability_deg))
+        return max(0.0, 1.0 - max(math.tan(pitch), 0.0) / tan_max)
 
     # --- state ----------------------------------------------------------------------------
     def ground_truth(self) -> dict:

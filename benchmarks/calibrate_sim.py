@@ -1,0 +1,289 @@
+"""System identification of the simulator's unpublished parameters, with held-out validation.
+
+    python benchmarks/calibrate_sim.py                 # fit + validation + sensitivity (~10 min)
+    python benchmarks/calibrate_sim.py --quick         # fewer repeats and a coarser grid (~3 min)
+    python benchmarks/calibrate_sim.py --json calibration.json
+
+The paper does not give the obstacles' make-up (infill, burial), the sand-obstacle drag, the
+leg's placement relative to the obstacle pair, or the leg's stride. Each is identified here within
+declared physical bounds (``PARAMS``, with the source of each bound) against the calibration
+targets and only those (``TARGETS``): the Fig. 3 fore-aft ratios at 0 and 2 cm (paper text) and
+the robot's AF fore-aft change (authors' draft plot data), all read from
+``diffusivegrain.reporting.paper_reference()``. Everything under "validation" is measured
+afterwards and never enters the fit; Tables 1-3 and Fig. 10 are never looked at.
+
+Simulator ground truth is used throughout: this identifies the simulator, it reports no
+pipeline result (those come from the images, ``pipeline/preexperiments.py``). The fitted values
+are printed, not written to params.yaml; copying them there is a reviewed, committed step.
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from diffusivegrain.capture.protocols import pre_robot, pre_spacing
+from diffusivegrain.reporting import paper_reference
+from diffusivegrain.rig import ActionCommand, ObstacleSpec, TrialSetup
+from diffusivegrain.sim import SimConfig, SimRig
+
+
+@dataclass(frozen=True)
+class Param:
+    key: str  # sim.<section>.<name>, or pre_spacing.leg_offset_mm
+    low: float
+    high: float
+    grid: tuple[float, ...]
+    source: str
+
+
+PARAMS = (
+    Param("sim.obstacle.print_fill", 0.15, 1.0, (0.25, 0.5, 1.0),
+          "solid fraction of a 50 mm FDM hemisphere: 2 walls + 15 % infill (slicer defaults, "
+          "Prusa/Cura) gives ~0.25; a solid print 1.0"),
+    Param("sim.obstacle.embed_mm", 0.0, 8.0, (1.0, 3.0, 6.0),
+          "placed on the surface (0) to pressed in by a third of its 25 mm height (8 mm)"),
+    Param("sim.obstacle.rft_n_cm3", 0.02, 0.5, (0.05, 0.15, 0.4),
+          "resistive-force coefficient alpha for dry granular media, Li, Zhang & Goldman 2013 "
+          "(Science 339, 1408, Fig. 2: loosely to closely packed 0.3 mm glass beads, ~0.05-0.3 N/cm^3); "
+          "down to 0.02 for the fluidised flowing layer"),
+    Param("pre_spacing.leg_offset_mm", 35.0, 60.0, (40.0, 45.0, 50.0),
+          "Fig. 3 (left): the leg excavates just down-slope of the pair; 35 mm: the leg's 30 mm arc "
+          "touches the reference's 25 mm footprint; 60 mm: the lone reference no longer moves"),
+    Param("sim.robot.stride_mm", 5.0, 94.2, (),
+          "forward travel of a rotating C-leg per half turn: 0 (full slip) to pi R = 94.2 mm (rolling "
+          "without slip, R = 30 mm)"),
+)
+
+_REF = paper_reference()["fig3"]
+_RATIO = {int(g): float(v) for g, v in _REF["fore_aft_ratio"]["by_gap_cm"].items()}
+TARGETS = {
+    "fore_aft_ratio_0cm": _RATIO[0],
+    "fore_aft_ratio_2cm": _RATIO[2],
+    "robot_AF_fore_aft_mm": 10.0 * float(_REF["robot_fore_aft_cm"]["AF"]),
+}
+ROBOT_DRAFT_MM = {a: 10.0 * float(v) for a, v in _REF["robot_fore_aft_cm"].items() if a != "source"}
+
+
+def sim_config(values: dict) -> SimConfig:
+    d: dict = {}
+    for key, v in values.items():
+        parts = key.split(".")
+        if parts[0] == "sim":
+            d.setdefault(parts[1], {})[parts[2]] = v
+    return SimConfig.from_dict(d)
+
+
+def spacing_ratios(values: dict, repeats: int, gaps=(0, 2), directions=("fore_aft",), slope=20.0) -> dict:
+    """Ground-truth displacement of the reference obstacle relative to the lone one."""
+    rig = SimRig(sim_config(values))
+    rig.connect()
+    p = {"repeats": repeats, "lone_trials": repeats, "gaps_cm": list(gaps), "radius_mm": 25.0,
+         "leg_offset_mm": values["pre_spacing.leg_offset_mm"], "directions": list(directions)}
+    moved: dict = {}
+    for spec in pre_spacing(p, 0, slope):
+        rig.reset(spec.setup)
+        o0 = rig.ground_truth()["obstacles"][0]
+        for cmd in spec.actions:
+            rig.execute(cmd)
+        o1 = rig.ground_truth()["obstacles"][0]
+        key = (spec.labels["direction"], spec.labels["gap_cm"])
+        moved.setdefault(key, []).append(math.hypot(o1["x"] - o0["x"], o1["y"] - o0["y"]))
+    lone = float(np.mean(moved.pop(("lone", None))))
+    out = {"lone_mm": lone}
+    for (direction, gap), v in moved.items():
+        out[f"{direction}_ratio_{gap:g}cm"] = float(np.mean(v)) / lone if lone > 0 else float("nan")
+    return out
+
+
+def robot_changes(values: dict, trials: int, slope=20.0, actions=None) -> dict:
+    """Mean per-action fore-aft, lateral (mm) and heading (deg) change, ground truth."""
+    rig = SimRig(sim_config(values))
+    rig.connect()
+    acc: dict = {}
+    for spec in pre_robot({"trials_per_action": trials, "steps": 3}, 0, slope):
+        a = spec.labels["action"]
+        if actions and a not in actions:
+            continue
+        rig.reset(spec.setup)
+        x0, y0, p0 = rig.ground_truth()["robot"]
+        for cmd in spec.actions:
+            rig.execute(cmd)
+            x1, y1, p1 = rig.ground_truth()["robot"]
+            c, s = math.cos(p0), math.sin(p0)
+            acc.setdefault(a, []).append(((x1 - x0) * c + (y1 - y0) * s, -(x1 - x0) * s + (y1 - y0) * c,
+                                          math.degrees(p1 - p0)))
+            x0, y0, p0 = x1, y1, p1
+    return {a: {"fore_aft_mm": float(np.mean([v[0] for v in vs])),
+                "lateral_mm": float(np.mean([abs(v[1]) for v in vs])),
+                "heading_deg": float(np.mean([abs(v[2]) for v in vs]))} for a, vs in acc.items()}
+
+
+def spacing_loss(r: dict) -> float:
+    return ((r["fore_aft_ratio_0cm"] - TARGETS["fore_aft_ratio_0cm"]) ** 2
+            + (r["fore_aft_ratio_2cm"] - TARGETS["fore_aft_ratio_2cm"]) ** 2)
+
+
+def fit_spacing(start: dict, repeats: int, log) -> tuple[dict, dict]:
+    """Grid over the declared grid points, then coordinate refinement inside the bounds."""
+    keys = [p for p in PARAMS if p.grid]
+    best, best_r, best_loss = None, None, float("inf")
+    for combo in itertools.product(*(p.grid for p in keys)):
+        values = {**start, **{p.key: v for p, v in zip(keys, combo)}}
+        r = spacing_ratios(values, repeats)
+        loss = spacing_loss(r)
+        log(f"  grid {combo}: 0 cm {r['fore_aft_ratio_0cm']:.2f}, 2 cm {r['fore_aft_ratio_2cm']:.2f}, "
+            f"lone {r['lone_mm']:.1f} mm, loss {loss:.4f}")
+        if r["lone_mm"] > 1.0 and loss < best_loss:
+            best, best_r, best_loss = values, r, loss
+    assert best is not None, "no grid point moves the lone reference obstacle"
+    for step in (0.5, 0.25):
+        for p in keys:
+            for sign in (-1, 1):
+                span = p.high - p.low
+                v = min(max(best[p.key] + sign * step * span / 4, p.low), p.high)
+                values = {**best, p.key: v}
+                r = spacing_ratios(values, repeats)
+                loss = spacing_loss(r)
+                if r["lone_mm"] > 1.0 and loss < best_loss:
+                    best, best_r, best_loss = values, r, loss
+                    log(f"  refine {p.key}={v:.3g}: loss {loss:.4f}")
+    return best, best_r
+
+
+def fit_stride(values: dict, trials: int, log) -> tuple[dict, float]:
+    """AF fore-aft grows monotonically with the stride: bisection inside the bounds."""
+    p = next(q for q in PARAMS if q.key == "sim.robot.stride_mm")
+    lo, hi = p.low, p.high
+    target = TARGETS["robot_AF_fore_aft_mm"]
+    af = float("nan")
+    for _ in range(7):
+        mid = 0.5 * (lo + hi)
+        af = robot_changes({**values, p.key: mid}, trials, actions=("AF",))["AF"]["fore_aft_mm"]
+        log(f"  stride {mid:.1f} mm: AF {af:.1f} mm")
+        lo, hi = (mid, hi) if af < target else (lo, mid)
+    stride = 0.5 * (lo + hi)
+    return {**values, p.key: stride}, robot_changes({**values, p.key: stride}, trials, actions=("AF",))["AF"]["fore_aft_mm"]
+
+
+def terrain_memory(values: dict, histories: int = 5) -> dict:
+    """Same obstacle pose and action on different terrain histories (seed and 0-2 earlier
+    excavations elsewhere): spread of the obstacle's displacement relative to its mean."""
+    rig = SimRig(sim_config(values))
+    rig.connect()
+    hub_y = 330.0 - values["pre_spacing.leg_offset_mm"]
+    moved = []
+    for h in range(histories):
+        rig.reset(TrialSetup("manipulator", 20.0, (ObstacleSpec(300.0, 330.0),), 0.0, None, 100 + h))
+        for k in range(h % 3):  # earlier excavations beside the obstacle's path
+            rig.execute(ActionCommand("left", (300.0 + 75.0 + 120.0 * (-1) ** k, hub_y + 40.0 * k), 0.0))
+        o0 = rig.ground_truth()["obstacles"][0]
+        rig.execute(ActionCommand("left", (300.0 + 75.0, hub_y), 0.0))
+        o1 = rig.ground_truth()["obstacles"][0]
+        moved.append(math.hypot(o1["x"] - o0["x"], o1["y"] - o0["y"]))
+    m = float(np.mean(moved))
+    return {"displacements_mm": [round(x, 2) for x in moved], "mean_mm": m,
+            "spread_over_mean": float(np.std(moved) / m) if m > 0 else float("nan")}
+
+
+def sand_checks() -> dict:
+    """Repose angle of a dropped heap, idle stability, runout with slope (no fitted parameter)."""
+    from diffusivegrain.sim.world import SimWorld
+
+    out: dict = {}
+    cfg = SimConfig()
+    w = SimWorld(cfg, 0.0, np.random.default_rng(0))
+    X, Y = np.meshgrid((np.arange(w.sand.nx) + 0.5) * w.sand.dx, (np.arange(w.sand.ny) + 0.5) * w.sand.dx)
+    w.sand.h[:] = np.clip(60.0 - np.hypot(X - 300, Y - 300), 0, None) * 2.0  # a 120 mm steep cone
+    v0 = w.sand.volume_mm3
+    w.sand.settle()
+    gy, gx = np.gradient(w.sand.h, w.sand.dx)
+    flank = (w.sand.h > 3.0) & (w.sand.h < w.sand.h.max() - 3.0)
+    out["heap_repose_deg"] = float(np.degrees(np.arctan(np.median(np.hypot(gx, gy)[flank]))))
+    out["heap_volume_error_mm3"] = float(w.sand.volume_mm3 - v0)
+    for slope in (16.0, 20.0, 24.0):
+        w = SimWorld(cfg, slope, np.random.default_rng(1))
+        w.groom()
+        h0 = w.sand.h.copy()
+        idle = sum(w.sand.settle()[1] for _ in range(5))
+        w.carve_leg(300, 250, math.pi / 2, 10.0)
+        w.settle()
+        changed = np.abs(w.sand.h - h0) > 0.5
+        rows = np.nonzero(changed.any(axis=1))[0]
+        out[f"slope_{slope:g}"] = {"idle_moved_mm3": float(idle), "disturbed_cm2": float(changed.sum() * 0.25),
+                                   "disturbed_rows_mm": [float(rows.min() * 5.0), float(rows.max() * 5.0)]}
+    return out
+
+
+def sensitivity(values: dict, repeats: int, trials: int) -> dict:
+    """Change of each target for a step of 10 % of each parameter's bounded range."""
+    out = {}
+    base_s = spacing_ratios(values, repeats)
+    base_af = robot_changes(values, trials, actions=("AF",))["AF"]["fore_aft_mm"]
+    for p in PARAMS:
+        v = min(values[p.key] + 0.1 * (p.high - p.low), p.high)
+        if v == values[p.key]:
+            v = values[p.key] - 0.1 * (p.high - p.low)
+        moved = {**values, p.key: v}
+        row = {"step": v - values[p.key]}
+        if p.key == "sim.robot.stride_mm":
+            row["robot_AF_fore_aft_mm"] = robot_changes(moved, trials, actions=("AF",))["AF"]["fore_aft_mm"] - base_af
+        else:
+            r = spacing_ratios(moved, repeats)
+            row["fore_aft_ratio_0cm"] = r["fore_aft_ratio_0cm"] - base_s["fore_aft_ratio_0cm"]
+            row["fore_aft_ratio_2cm"] = r["fore_aft_ratio_2cm"] - base_s["fore_aft_ratio_2cm"]
+        out[p.key] = row
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="2 repeats per cell, 2 robot trials per action")
+    ap.add_argument("--json", help="also write the report here")
+    args = ap.parse_args()
+    repeats, trials = (2, 2) if args.quick else (3, 3)
+    t0 = time.perf_counter()
+    log = print
+    cfg = SimConfig()
+    start = {"sim.obstacle.print_fill": cfg.obstacle.print_fill, "sim.obstacle.embed_mm": cfg.obstacle.embed_mm,
+             "sim.obstacle.rft_n_cm3": cfg.obstacle.rft_n_cm3, "pre_spacing.leg_offset_mm": 40.0,
+             "sim.robot.stride_mm": cfg.robot.stride_mm}
+    log("# Simulator calibration (SIMULATED; ground truth)")
+    log("\n## Fit: obstacle mechanics and leg placement -> Fig. 3 fore-aft ratios at 0 and 2 cm")
+    fitted, fit_r = fit_spacing(start, repeats, log)
+    log("\n## Fit: stride -> robot AF fore-aft")
+    fitted, af = fit_stride(fitted, trials, log)
+    report: dict = {"parameters": {p.key: {"value": fitted[p.key], "bounds": [p.low, p.high], "source": p.source}
+                                   for p in PARAMS},
+                    "calibration": {"fore_aft_ratio_0cm": [fit_r["fore_aft_ratio_0cm"], TARGETS["fore_aft_ratio_0cm"]],
+                                    "fore_aft_ratio_2cm": [fit_r["fore_aft_ratio_2cm"], TARGETS["fore_aft_ratio_2cm"]],
+                                    "robot_AF_fore_aft_mm": [af, TARGETS["robot_AF_fore_aft_mm"]]}}
+    log("\n## Validation (never fitted)")
+    val: dict = {}
+    val["spacing"] = spacing_ratios(fitted, repeats, gaps=(0, 2, 4, 8), directions=("fore_aft", "lateral"))
+    for lead in (fitted["pre_spacing.leg_offset_mm"] - 5.0, fitted["pre_spacing.leg_offset_mm"] + 5.0):
+        val[f"spacing_leg_offset_{lead:g}mm"] = spacing_ratios({**fitted, "pre_spacing.leg_offset_mm": lead},
+                                                               repeats, gaps=(0, 2, 4, 8))
+    val["robot_20deg"] = robot_changes(fitted, trials)
+    val["robot_vs_draft_mm"] = {a: [val["robot_20deg"][a]["fore_aft_mm"], ROBOT_DRAFT_MM[a]] for a in ROBOT_DRAFT_MM}
+    val["AF_fore_aft_by_slope_mm"] = {s: robot_changes(fitted, trials, slope=s, actions=("AF",))["AF"]["fore_aft_mm"]
+                                      for s in (16.0, 20.0, 24.0)}
+    val["terrain_memory"] = terrain_memory(fitted)
+    val["sand"] = sand_checks()
+    report["validation"] = val
+    log("\n## Sensitivity (change of each target per 10 % of the parameter's range)")
+    report["sensitivity"] = sensitivity(fitted, repeats, trials)
+    report["seconds"] = time.perf_counter() - t0
+    log(json.dumps(report, indent=1, default=float))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(report, f, indent=1, default=float)
+
+
+if __name__ == "__main__":
+    main()

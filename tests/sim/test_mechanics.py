@@ -1,0 +1,96 @@
+"""Rigid-body mechanics of the obstacles and the robot's traction: mass, friction, contacts, slip."""
+import math
+
+import numpy as np
+import pytest
+
+from diffusivegrain.rig import ActionCommand, ObstacleSpec, TrialSetup
+from diffusivegrain.sim import SimConfig, SimRig
+from diffusivegrain.sim.config import ObstacleConfig
+from diffusivegrain.sim.obstacles import Obstacle, collide, impact
+
+
+def test_mass_follows_size_and_make_up():
+    solid = Obstacle.make(0, 0, "hemisphere", 25.0, 0, ObstacleConfig(print_fill=1.0))
+    assert solid.mass_g == pytest.approx(2 / 3 * math.pi * 25.0**3 * 1.24e-3)  # 40.6 g of PLA
+    printed = Obstacle.make(0, 0, "hemisphere", 25.0, 0, ObstacleConfig(print_fill=0.25))
+    assert printed.mass_g == pytest.approx(0.25 * solid.mass_g)
+    rock = Obstacle.make(0, 0, "rock", 25.0, 3)
+    assert rock.density_g_cm3 == 2.65 and rock.mass_g > printed.mass_g
+
+
+def test_an_impact_conserves_momentum_and_follows_the_restitution():
+    a, b = Obstacle(100.0, 100.0, 20.0), Obstacle(100.0, 141.0, 20.0)  # 1 mm apart along +y
+    for e in (0.0, 0.5, 1.0):
+        d = impact([a, b], 0, 0.0, 1.0, 10.0, e)
+        v_a = math.copysign(math.sqrt(abs(d[0, 1] - 1.0)), d[0, 1] - 1.0)  # slide length = v^2
+        v_b = math.sqrt(d[1, 1])
+        v0 = math.sqrt(10.0 - 1.0)
+        assert v_a + v_b == pytest.approx(v0)  # equal masses: momentum
+        assert v_b - v_a == pytest.approx(e * v0)  # separation speed = e x approach speed
+    assert impact([a, b], 0, 1.0, 0.0, 10.0, 0.5)[1].tolist() == [0.0, 0.0]  # moving away: no impact
+
+
+def test_a_pushed_obstacle_stops_against_one_the_push_cannot_start():
+    a, b = Obstacle(100.0, 100.0, 20.0), Obstacle(100.0, 140.0, 20.0)  # touching
+    free = np.array([[0.0, 5.0], [0.0, 0.0]])
+    d = free.copy()
+    collide([a, b], d, damping=np.array([1.0, 0.0]), slack=np.array([0.0, 10.0]))  # needs 10 N, gets 5
+    assert d.tolist() == [[0.0, 0.0], [0.0, 0.0]]
+    d = free.copy()
+    collide([a, b], d, damping=np.array([1.0, 0.0]), slack=np.array([0.0, 2.0]))  # 5 N push, 2 N to start
+    assert d[0, 1] == pytest.approx(3.0) and d[1, 1] == pytest.approx(3.0)
+    d = free.copy()
+    collide([a, b], d, damping=np.array([1.0, 1.0]), slack=np.array([0.0, 0.0]))  # both dragged: share
+    assert d[0, 1] == pytest.approx(2.5) and d[1, 1] == pytest.approx(2.5)
+
+
+def lone_displacement(sim: dict, seed: int = 5) -> float:
+    rig = SimRig(SimConfig.from_dict(sim))
+    rig.connect()
+    rig.reset(TrialSetup("manipulator", 20.0, (ObstacleSpec(300.0, 330.0),), 0.0, None, seed))
+    o0 = rig.ground_truth()["obstacles"][0]
+    rig.execute(ActionCommand("left", (375.0, 285.0), 0.0))
+    o1 = rig.ground_truth()["obstacles"][0]
+    return math.hypot(o1["x"] - o0["x"], o1["y"] - o0["y"])
+
+
+def test_heavier_and_deeper_obstacles_resist_the_flow_more():
+    light = lone_displacement({"obstacle": {"print_fill": 0.25}})
+    heavy = lone_displacement({"obstacle": {"print_fill": 1.0}})
+    buried = lone_displacement({"obstacle": {"print_fill": 0.25, "embed_mm": 7.0}})
+    assert light > 5.0
+    assert heavy < 0.8 * light and buried < 0.8 * light
+
+
+def test_an_obstacle_on_the_furrow_is_ploughed_along():
+    rig = SimRig(SimConfig())
+    rig.connect()
+    # 60 mm behind the hub, on the furrow the leg ploughs (not on its arc chord)
+    rig.reset(TrialSetup("manipulator", 20.0, (ObstacleSpec(300.0, 220.0),), 0.0, None, 2))
+    o0 = rig.ground_truth()["obstacles"][0]
+    res = rig.execute(ActionCommand("left", (375.0, 280.0), 0.0))
+    o1 = rig.ground_truth()["obstacles"][0]
+    assert "leg_obstacle_contact:LF:0" in res.events
+    assert o1["y"] < o0["y"] - 3.0  # moved backward, down the furrow
+
+
+@pytest.mark.parametrize("slope", [25.0, 28.0, -1.0])
+def test_slopes_the_model_cannot_represent_are_refused(slope):
+    rig = SimRig(SimConfig())
+    rig.connect()
+    with pytest.raises(ValueError, match=r"sim\.sand\.max_slope_deg"):
+        rig.reset(TrialSetup("robot", slope, (), 0.0, (300.0, 180.0), 0))
+
+
+def test_the_robot_slips_more_as_the_slope_nears_repose():
+    fore_aft = {}
+    for slope in (16.0, 20.0, 24.0):
+        rig = SimRig(SimConfig())
+        rig.connect()
+        rig.reset(TrialSetup("robot", slope, (), 0.0, (300.0, 180.0), 4))
+        y0 = rig.ground_truth()["robot"][1]
+        for _ in range(2):
+            rig.execute(ActionCommand("AF"))
+        fore_aft[slope] = rig.ground_truth()["robot"][1] - y0  # facing up-slope
+    assert fore_aft[16.0] > fore_aft[20.0] > fore_aft[24.0] > 0
