@@ -2,6 +2,7 @@
 capture stage with one process vs one per core.
 
     python benchmarks/bench_sim.py [--quick]
+    python benchmarks/bench_sim.py --slopes      # cost of an action at 20 vs 24 deg only
 
 Prints medians over repeated runs of each case, and what the paper-size dataset would take.
 """
@@ -52,7 +53,11 @@ def timed_trial(rig: SimRig, setup: TrialSetup, commands: list[ActionCommand]) -
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--slopes", action="store_true", help="only the 20 vs 24 deg action cost")
     args = ap.parse_args()
+    if args.slopes:
+        slope_cost(5)
+        return
     repeats = 3 if args.quick else 7
     steps = 4 if args.quick else 8
     cases = {
@@ -96,6 +101,26 @@ def main() -> None:
         t.append(time.perf_counter() - a)
     print(f"\ntrial reset (groom + settle): {statistics.median(t) * 1000:.0f} ms median")
     capture_workers(args.quick)
+
+
+def slope_cost(repeats: int) -> None:
+    """Execute time of one action at 20 and 24 deg, same trials otherwise, side by side."""
+    rig = SimRig(SimConfig())
+    rig.connect()
+    print("one core; execute ms per action, medians over trials (terrain seeds 1..n), 3 actions each")
+    for name, make in {
+        "manipulator, both legs, 2 obstacles": lambda slope, seed: (
+            TrialSetup("manipulator", slope, (ObstacleSpec(260, 330), ObstacleSpec(340, 330)), 0.0, None, seed),
+            [ActionCommand("both", (300, 290 - 20 * i), 0.0) for i in range(3)]),
+        "robot, AF, no obstacles": lambda slope, seed: (
+            TrialSetup("robot", slope, (), 0.0, (300, 150), seed), [ActionCommand("AF")] * 3),
+    }.items():
+        timed_trial(rig, *make(20.0, 0))  # JIT warm-up
+        ms = {}
+        for slope in (20.0, 24.0):
+            runs = [timed_trial(rig, *make(slope, seed))[2]["execute"] / 3 * 1000 for seed in range(1, repeats + 1)]
+            ms[slope] = statistics.median(runs)
+        print(f"  {name:38s} 20 deg {ms[20.0]:7.1f}  24 deg {ms[24.0]:7.1f}  ratio {ms[24.0] / ms[20.0]:.2f} (goal <= 2)")
 
 
 def capture_workers(quick: bool) -> None:
