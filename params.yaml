@@ -40,7 +40,7 @@ sim:
     throw_distance_mm: 25.0
     throw_spread_mm: 18.0
   robot:
-    stride_mm: 54.0                 # identified against the AF fore-aft change, in [5, pi R = 94.2]
+    stride_mm: 55.5                 # identified against the AF fore-aft change, in [5, pi R = 94.2]
     passive_drag_ratio: 12.0
     gravity_slip_mm: 2.0
   camera:

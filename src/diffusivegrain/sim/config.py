@@ -65,7 +65,7 @@ class RobotConfig:
     length_mm: float = 150.0
     leg_x_mm: float = 67.5  # lateral offset of leg centres
     leg_y_mm: float = 60.0  # fore-aft offset of leg centres
-    stride_mm: float = 54.0  # forward travel of a rotating leg per interaction before slip; identified
+    stride_mm: float = 55.5  # forward travel of a rotating leg per interaction before slip; identified
     passive_drag_ratio: float = 12.0  # planted leg resistance / rotating (fluidising) leg resistance
     gravity_slip_mm: float = 2.0  # down-slope slip per interaction with all legs rotating, at 20 deg
     slip_per_deg: float = 0.03  # extra slip per degree of local up-hill pitch beyond the slope
