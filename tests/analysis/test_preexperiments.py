@@ -12,7 +12,7 @@ def raw(tmp_path_factory):
     root = tmp_path_factory.mktemp("raw")
     plan = build_plan({"seed": 0, "slope_deg": 20.0, "protocols": {
         "pre_spacing": {"repeats": 2, "lone_trials": 2, "gaps_cm": [0, 8], "radius_mm": 25.0,
-                        "leg_offset_mm": 50.0, "directions": ["fore_aft", "lateral"]},
+                        "leg_offset_mm": 40.0, "directions": ["fore_aft", "lateral"]},
         "pre_robot": {"trials_per_action": 1, "steps": 1},
     }})
     rig = SimRig(SimConfig())

@@ -94,3 +94,26 @@ def test_the_robot_slips_more_as_the_slope_nears_repose():
             rig.execute(ActionCommand("AF"))
         fore_aft[slope] = rig.ground_truth()["robot"][1] - y0  # facing up-slope
     assert fore_aft[16.0] > fore_aft[20.0] > fore_aft[24.0] > 0
+
+
+def test_identified_parameters_lie_inside_their_declared_bounds(monkeypatch):
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    from diffusivegrain.config import load_params
+
+    root = Path(__file__).resolve().parents[2]
+    spec = importlib.util.spec_from_file_location("calibrate_sim", root / "benchmarks" / "calibrate_sim.py")
+    cal = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, "calibrate_sim", cal)
+    spec.loader.exec_module(cal)
+    params = load_params(root / "params.yaml")
+    for p in cal.PARAMS:
+        section, _, name = p.key.rpartition(".")
+        if section == "pre_spacing":
+            value = params["capture"]["protocols"]["pre_spacing"][name]
+        else:
+            value = params["sim"][section.split(".")[1]][name]
+        assert p.low <= value <= p.high, p.key
+        assert p.source
