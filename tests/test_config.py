@@ -53,7 +53,7 @@ def _set(d: dict, path: str, value):
 
 @pytest.mark.parametrize("key, value, message", [
     ("capture.protocols.pre_spacing.gaps_cm", [0, -2, 4], "capture.protocols.pre_spacing.gaps_cm[1]: must be greater than or equal to 0, got -2"),
-    ("capture.slope_deg", 30.0, "capture.slope_deg: 30.0 must be below sim.sand.angle_max_stability_deg (29.0)"),
+    ("capture.slope_deg", 30.0, "capture.slope_deg: 30.0 must not exceed sim.sand.max_slope_deg (24.0)"),
     ("capture.slope_deg", 40.0, "capture.slope_deg: must be less than or equal to 35"),
     ("convert.resolution", 0, "convert.resolution: must be greater than or equal to 8, got 0"),
     ("convert.resolution", -32, "convert.resolution: must be greater than or equal to 8, got -32"),
@@ -94,7 +94,7 @@ def test_real_rig_captures_with_one_worker(tmp_path, stages):
 
 def test_a_protocols_own_slope_is_checked_under_its_key(tmp_path, stages):
     stages["capture"]["protocols"]["robot"]["slope_deg"] = 29.5
-    with pytest.raises(ParamsError, match=r"capture\.protocols\.robot\.slope_deg: 29\.5 must be below"):
+    with pytest.raises(ParamsError, match=r"capture\.protocols\.robot\.slope_deg: 29\.5 must not exceed"):
         load_params(_write(tmp_path, stages))
 
 

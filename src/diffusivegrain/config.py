@@ -64,8 +64,18 @@ class SandParams(Section):
     relax: Annotated[float, Field(gt=0, le=1)] = None
     tol_mm: Pos = None
     obstacle_friction_deg: Annotated[float, Field(gt=0, lt=90)] = None
+    max_slope_deg: Annotated[float, Field(gt=0, lt=90)] = None
     groom_amplitude_mm: NonNeg = None
     groom_wavelength_mm: Pos = None
+
+
+class ObstacleParams(Section):
+    pla_density_g_cm3: Pos = None
+    print_fill: Annotated[float, Field(gt=0, le=1)] = None
+    rock_density_g_cm3: Pos = None
+    embed_mm: NonNeg = None
+    rft_n_cm3: Pos = None
+    restitution: Annotated[float, Field(ge=0, le=1)] = None
 
 
 class LegParams(Section):
@@ -119,6 +129,7 @@ class SimParams(Section):
     tank_mm: PosPair = None
     frames_per_action: PosInt = None
     sand: SandParams = None
+    obstacle: ObstacleParams = None
     leg: LegParams = None
     robot: SimRobotParams = None
     manipulator: SimManipulatorParams = None
@@ -378,11 +389,11 @@ class Params(Section):
                              "a real rig captures one trial at a time")
         if not real and self.capture is not None:
             sand = self.sim.sand if self.sim is not None and self.sim.sand is not None else SandParams()
-            limit = sand.angle_max_stability_deg if sand.angle_max_stability_deg is not None else 29.0
+            limit = sand.max_slope_deg if sand.max_slope_deg is not None else 24.0
             for key, slope in self.capture.slopes().items():
-                if slope >= limit:
-                    raise ValueError(f"{key}: {slope} must be below sim.sand.angle_max_stability_deg ({limit}), "
-                                     "the steepest slope the simulated sand holds")
+                if slope > limit:
+                    raise ValueError(f"{key}: {slope} must not exceed sim.sand.max_slope_deg ({limit}), "
+                                     "the steepest slope the simulated sand represents")
         return self
 
 

@@ -1,5 +1,6 @@
 """The simulated rig through the Rig interface: determinism, magnitudes, robot action ordering."""
 import math
+import pathlib
 
 import numpy as np
 import pytest
@@ -33,13 +34,23 @@ def test_same_seed_gives_the_same_frames(rig):
     assert a[-1].tobytes() != c[-1].tobytes()
 
 
-def test_signature_covers_settings_and_simulator_code(monkeypatch):
+def test_signature_covers_settings_and_the_physics_version_not_the_source(monkeypatch):
     import diffusivegrain.sim.rig as simrig
 
     base = SimRig(SimConfig()).signature()
     assert SimRig(SimConfig.from_dict({"sand": {"relax": 0.3}})).signature() != base
-    monkeypatch.setattr(simrig, "_source_digest", lambda: "another simulator")
+    monkeypatch.setattr(pathlib.Path, "read_bytes", lambda self: b"# an edited comment")
+    assert SimRig(SimConfig()).signature() == base  # editing sim/ source alone keeps the trial ids
+    monkeypatch.setattr(simrig, "PHYSICS_VERSION", simrig.PHYSICS_VERSION + 1)
     assert SimRig(SimConfig()).signature() != base  # a physics change gives new trial ids
+
+
+def test_reset_clears_the_previous_trials_events(rig):
+    rig.reset(TrialSetup("robot", 20.0, (ObstacleSpec(232.5, 285.0),), 0.0, (300.0, 200.0), 3))
+    rig.execute(ActionCommand("AF"))
+    assert any(e.startswith("leg_obstacle_contact") for e in rig.ground_truth()["events"])
+    rig.reset(TrialSetup("robot", 20.0, (), 0.0, (300.0, 200.0), 3))
+    assert rig.ground_truth()["events"] == []
 
 
 def test_depth_frames_look_like_a_d435(rig):
@@ -77,10 +88,12 @@ def test_obstacle_near_the_leg_moves_centimetres(rig):
 
 def test_terrain_memory_same_pose_same_action_different_outcome(rig):
     moves = []
-    for seed in (1, 2, 3):
-        _, gt = run_manipulator(rig, seed, [ObstacleSpec(300, 335)])
-        moves.append(300 + 35 - gt["obstacles"][0]["y"] - 300 + 300)
-    assert max(moves) - min(moves) > 1.0  # millimetres of spread from terrain alone
+    for seed in (1, 2, 3, 4, 5):  # five terrain histories, one obstacle pose, one action
+        _, gt = run_manipulator(rig, seed, [ObstacleSpec(300, 305)])
+        o = gt["obstacles"][0]
+        moves.append(math.hypot(o["x"] - 300, o["y"] - 305))
+    assert min(moves) > 5.0
+    assert np.std(moves) > 0.05 * np.mean(moves)  # terrain alone spreads the outcome
 
 
 def robot_change(rig, action, seed):
