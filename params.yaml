@@ -70,8 +70,8 @@ rig:
       gantry:
         port: /dev/ttyACM0
         baud: 115200
-        x_limits_mm: [0.0, 600.0]   # soft limits, machine mm
-        y_limits_mm: [0.0, 600.0]
+        x_limits_mm: [-610.0, -1.0] # soft limits, machine mm: stock GRBL space is -$130..0, home -$27
+        y_limits_mm: [-610.0, -1.0] # (docs/rig.md: set them for your machine)
         feed_mm_min: 3000
         home_on_connect: true
       bus:
@@ -80,9 +80,9 @@ rig:
       legs:
         LF: {servo_id: 1, direction: 1}    # direction: wheel-speed sign that turns the leg backward
         RF: {servo_id: 2, direction: -1}
-      tank_origin_in_machine_mm: [0.0, 0.0]
+      tank_origin_in_machine_mm: [-605.0, -605.0]  # machine xy of the tank-frame origin
       axis_signs: [1, 1]
-      park_xy_mm: [300.0, 560.0]
+      park_xy_mm: [300.0, 560.0]    # tank frame; the operator works below it
     robot:                          # null when no quadruped is connected
       bus: {port: /dev/ttyUSB1, baud: 115200}
       legs:

@@ -2,14 +2,16 @@
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 import serial
 
 from diffusivegrain.rig.emulators import LSSBusEmulator, PtyBridge, in_process
 from diffusivegrain.rig.emulators.lss_bus import SAFE_MODE
-from diffusivegrain.rig.errors import DevicePortError, DeviceProtocolError, DeviceTimeoutError, ServoFaultError
+from diffusivegrain.rig.errors import DeviceError, DevicePortError, DeviceProtocolError, DeviceTimeoutError, ServoFaultError
 from diffusivegrain.rig.lss import LSSBus, LSSBusConfig, LSSStatus
+from diffusivegrain.rig.transport import Clock
 
 
 def _bus(emu, clock, **kw):
@@ -125,3 +127,78 @@ def test_through_pty_with_real_serial(clock):
         assert bus.status(3) == LSSStatus.Limp  # input buffer was flushed after the garbage
         bus.close()
     assert emu.rx_log[0] == b"#3QV\r"
+
+
+def _vanish_after_next_frame(emu, vanish):
+    """The adapter is unplugged right after the servo read a query, before its reply is read."""
+    receive = emu.receive
+
+    def receive_then_vanish(data):
+        receive(data)
+        emu.receive = receive
+        vanish()
+    emu.receive = receive_then_vanish
+
+
+def test_port_vanishing_during_a_read_names_the_bus(clock):
+    emu = LSSBusEmulator((3,), clock=clock)
+    with PtyBridge(emu) as br:
+        bus = LSSBus(LSSBusConfig(port=br.port, timeout_s=0.05), clock=clock)
+        bus.open()
+        assert bus.status(3) == LSSStatus.Limp
+        emu.servos[3].mute = True
+        _vanish_after_next_frame(emu, br.vanish)  # the tty hangs up
+        with pytest.raises(DeviceError, match=rf"LSS bus on {br.port}: read failed \(device reports readiness to "
+                                              r"read but returned no data.*\); was the adapter unplugged\?"):
+            bus.status(3)
+        h = bus.health(3)  # rig.check reports it instead of crashing
+        assert not h.ok and "unplugged" in h.error
+        bus.close()
+
+
+def test_port_vanishing_in_process(clock):
+    emu = LSSBusEmulator((3,), clock=clock)
+    t = in_process(emu, timeout=0.05)
+    bus = LSSBus(LSSBusConfig(timeout_s=0.05), transport=t, clock=clock)
+    bus.open()
+    _vanish_after_next_frame(emu, t.vanish)
+    with pytest.raises(DeviceError, match=r"LSS bus on inproc://: read failed .*unplugged"):
+        bus.position_dd(3)
+
+
+def test_late_reply_is_never_taken_for_the_next_query():
+    emu = LSSBusEmulator((1,), clock=Clock())  # real time: the reply delay and the read time-out compare
+    bus = _bus(emu, Clock(), retries=0)
+    emu.servos[1].reply_delay_s = 0.08  # after the 50 ms time-out
+    with pytest.raises(DeviceTimeoutError, match="servo 1 QD: no reply within 50 ms"):
+        bus.position_dd(1)
+    emu.servos[1].reply_delay_s = 0.0
+    bus.send(1, "MD", 900)  # turn 90 deg
+    time.sleep(0.1)  # the late "*1QD0" has arrived by now
+    assert bus.position_dd(1) == 900
+
+
+def test_wrapped_position_full_turn_is_unwrapped(clock):
+    emu = LSSBusEmulator((1, 2), clock=clock, position_wrap_dd=3600)
+    bus = _bus(emu, clock)
+    rep = bus.rotate({1: 1, 2: -1}, 2 * math.pi, math.pi)
+    assert all(-1800 <= rep.end_dd[s] <= 1800 for s in (1, 2))  # the servo reports one turn modulo 360
+    assert 345 <= rep.turned_deg(1) <= 540 and -540 <= rep.turned_deg(2) <= -345
+
+
+@pytest.mark.parametrize("pty", [False, True])
+def test_wrong_baud_says_check_baud(clock, pty):
+    emu = LSSBusEmulator((1,), clock=clock)  # listens at 115200
+    if pty:
+        with PtyBridge(emu) as br:
+            bus = LSSBus(LSSBusConfig(port=br.port, baud=9600, timeout_s=0.05), clock=clock)
+            bus.open()
+            with pytest.raises(DeviceTimeoutError, match=r"check baud \(bus.baud = 9600, LSS factory default 115200\)"):
+                bus.status(1)
+            bus.close()
+    else:
+        bus = LSSBus(LSSBusConfig(baud=9600, timeout_s=0.05), transport=in_process(emu, timeout=0.05), clock=clock)
+        bus.open()
+        with pytest.raises(DeviceTimeoutError, match=r"check baud"):
+            bus.status(1)
+    assert emu.rx_log == []  # nothing the servo could read as a frame

@@ -61,7 +61,8 @@ def test_operator_flow_and_actions(bench, clock):
         text = said[-1]
         assert "tilt the tank to 20.0 deg" in text and "hemisphere r=22 mm at x=250.0 y=300.0 mm" in text
         assert "lock the manipulator at +15.0 deg" in text and asked
-        assert bench.grbl.mpos[:2] == pytest.approx([260.0, 220.0])  # parked, then moved to the start
+        # parked, then moved to the start: machine = origin + tank (stock machine space -$130..0)
+        assert bench.grbl.mpos[:2] == pytest.approx([-605.0 + 260.0, -605.0 + 220.0])
         res = rig.execute(ActionCommand("left", (270.0, 230.0), 15.0))
         c = res.commanded
         assert c["legs"] == ["LF"] and c["wheel_speed_0p1deg_s"] == {"LF": 1800}

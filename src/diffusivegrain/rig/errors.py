@@ -67,8 +67,9 @@ GRBL_ALARMS = {
     10: "homing fail: second dual-axis switch",
 }
 GRBL_ERRORS = {
-    1: "expected command letter", 2: "bad number format", 3: "invalid $ statement", 8: "not idle",
+    1: "expected command letter", 2: "bad number format", 3: "invalid $ statement",
+    5: "homing not enabled ($22=0)", 8: "not idle",
     9: "G-code locked out during alarm or jog", 10: "soft limits need homing enabled", 15: "jog exceeds travel",
     20: "unsupported or invalid g-code command", 22: "feed rate not set", 24: "two g-codes need axis words",
-    33: "invalid target", 
+    33: "invalid target",
 }

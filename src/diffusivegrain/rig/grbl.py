@@ -2,9 +2,18 @@
 
 One reader thread sorts every line from the controller: ``ok`` / ``error:N`` acknowledge the line in
 flight, ``<...>`` are status reports, ``ALARM:N`` fails every wait at once, ``[...]`` and the banner
-are messages. Lines go one at a time (send, then wait for the ack). Moves are absolute, in mm, and
-refused before sending if they leave the configured soft limits. ``abort()`` feed-holds then
-soft-resets; GRBL then needs homing (``ALARM:3``).
+are messages; any other line is noise, logged and skipped as GRBL's own senders do. Lines go one at
+a time (send, then wait for the ack).
+
+Coordinates are GRBL machine millimetres throughout: moves are sent with ``G53`` (so G54/G92 work
+offsets never shift them) and refused before sending if they leave the configured soft limits.
+Stock GRBL 1.1h homes to ``-$27`` and its machine space is ``-$130..0`` x ``-$131..0``; at
+connect the client reads ``$$`` (travel, max rates, acceleration) and ``$#`` (work offsets, so a
+``WPos`` report converts to machine position although ``WCO`` comes only every 10-30 reports), and
+refuses limits outside the machine space. After ``$H`` the position must lie inside the limits.
+Move time-outs use the rate GRBL will really run at (the commanded feed capped by ``$110``/``$111``);
+on a time-out the gantry is feed-held. ``abort()`` feed-holds, waits for ``Hold:0`` (bounded), then
+soft-resets: a reset at ``Hold:0`` keeps the position, one while still braking raises ``ALARM:3``.
 """
 from __future__ import annotations
 
@@ -23,8 +32,8 @@ from .transport import Clock, SerialLike, open_serial, reopen
 class GrblConfig:
     port: str = "/dev/ttyACM0"
     baud: int = 115200
-    x_limits_mm: tuple[float, float] = (0.0, 600.0)  # soft limits, machine coordinates
-    y_limits_mm: tuple[float, float] = (0.0, 600.0)
+    x_limits_mm: tuple[float, float] = (-610.0, -1.0)  # soft limits, machine mm (stock: -$130..0)
+    y_limits_mm: tuple[float, float] = (-610.0, -1.0)
     feed_mm_min: float = 3000.0
     home_on_connect: bool = True
     boot_wait_s: float = 2.5  # Arduino boots after the DTR reset; then we soft-reset to get a banner
@@ -54,15 +63,22 @@ class GrblStatus:
         return self.mpos[0], self.mpos[1]
 
 
-def parse_status(line: str) -> GrblStatus:
-    """``<Idle|MPos:0.000,0.000,0.000|FS:0,0|WCO:...>`` -> GrblStatus (MPos; WPos + WCO also handled)."""
+def parse_status(line: str, wco: tuple[float, ...] | None = None) -> GrblStatus:
+    """``<Idle|MPos:0.000,0.000,0.000|FS:0,0|WCO:...>`` -> GrblStatus in machine coordinates.
+
+    A ``WPos`` report is converted with its own ``WCO`` field, else with ``wco`` (the last one seen:
+    GRBL sends WCO only every 10-30 reports, report.c).
+    """
     parts = line.strip()[1:-1].split("|")
     fields = dict(p.split(":", 1) for p in parts[1:] if ":" in p)
     if "MPos" in fields:
         pos = tuple(float(v) for v in fields["MPos"].split(","))
     elif "WPos" in fields:
         wpos = [float(v) for v in fields["WPos"].split(",")]
-        wco = [float(v) for v in fields.get("WCO", ",".join("0" * len(wpos))).split(",")]
+        if "WCO" in fields:
+            wco = tuple(float(v) for v in fields["WCO"].split(","))
+        if wco is None:
+            raise ValueError(f"WPos report and no work offset known yet: {line!r}")
         pos = tuple(a + b for a, b in zip(wpos, wco))
     else:
         raise ValueError(f"status report without a position: {line!r}")
@@ -92,6 +108,8 @@ class GrblClient:
         self._desync = ""
         self._inflight = False
         self._wlock = threading.Lock()
+        self.settings: dict[int, float] = {}  # $$ at connect
+        self.wco: tuple[float, ...] | None = None  # work offset (G54 + G92), from $# and WCO fields
 
     @property
     def port(self) -> str:
@@ -113,6 +131,7 @@ class GrblClient:
         """Open, wait for the banner (soft-reset once if none), read the version, home if configured."""
         if self.ser is not None:
             return
+        seq = self._banner_seq  # the banner may arrive as soon as the port opens (DTR reset)
         self.ser = reopen(self._given) if self._given is not None else open_serial(
             self.config.port, self.config.baud, 0.05, self.device)
         self.ser.timeout = 0.05
@@ -120,7 +139,6 @@ class GrblClient:
         self._reader = threading.Thread(target=self._read_loop, daemon=True, name=f"grbl-reader-{self.port}")
         self._reader.start()
         try:
-            seq = self._banner_seq
             if not self._wait_banner(seq, self.config.boot_wait_s):
                 self._write_rt(b"\x18")
                 if not self._wait_banner(seq, self.config.banner_timeout_s):
@@ -128,6 +146,7 @@ class GrblClient:
             self.alarm = None
             info = self.send("$I")
             self.version = next((m for m in info if m.startswith("[VER:")), "")
+            self._read_settings()
         except BaseException:
             self.close()
             raise
@@ -149,6 +168,44 @@ class GrblClient:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+    def _read_settings(self) -> None:
+        """``$$`` and ``$#``: machine space, rates, acceleration and work offsets; check the limits."""
+        for m in self.send("$$", allow_in_alarm=True):
+            k, _, v = m[1:].partition("=")
+            try:
+                self.settings[int(k)] = float(v)
+            except ValueError:
+                continue
+        g54 = g92 = (0.0, 0.0, 0.0)
+        for m in self.send("$#", allow_in_alarm=True):
+            if m.startswith("[G54:") or m.startswith("[G92:"):
+                vals = tuple(float(v) for v in m[5:-1].split(","))
+                g54, g92 = (vals, g92) if m.startswith("[G54:") else (g54, vals)
+        with self._cv:
+            self.wco = tuple(a + b for a, b in zip(g54, g92))
+        for axis, name, key in ((0, "x_limits_mm", 130), (1, "y_limits_mm", 131)):
+            lo, hi = getattr(self.config, name)
+            travel = self.settings.get(key)
+            if travel is not None and not (-travel <= lo and hi <= 0.0):
+                raise self._err(GantryLimitError, (
+                    f"gantry {name} {(lo, hi)} leave GRBL machine space {-travel:.3f}..0 (${key}={travel:.3f}); "
+                    f"set ${key} to the axis travel or narrow the limits (docs/rig.md)"))
+
+    def max_rate_mm_min(self, dx: float, dy: float) -> float | None:
+        """The rate GRBL caps a move along (dx, dy) at: each axis stays under its $110/$111."""
+        caps = [(abs(d), self.settings.get(k)) for d, k in ((dx, 110), (dy, 111)) if d]
+        if not caps or any(c is None for _, c in caps):
+            return None
+        length = math.hypot(dx, dy)
+        return min(c * length / d for d, c in caps)
+
+    @property
+    def hold_timeout_s(self) -> float:
+        """Bound on the feed-hold deceleration: the fastest rate over the slowest acceleration, plus margin."""
+        rate = max(self.settings.get(110, 0.0), self.settings.get(111, 0.0), self.config.feed_mm_min) / 60.0
+        accel = min(self.settings.get(120, 10.0), self.settings.get(121, 10.0)) or 10.0
+        return 1.5 * rate / accel + 0.5
 
     # --- reader -------------------------------------------------------------------------
     def _read_loop(self) -> None:
@@ -172,17 +229,18 @@ class GrblClient:
         with self._cv:
             if line == "ok":
                 self._acks.put(("ok", None))
-            elif line.startswith("error:"):
-                try:
-                    self._acks.put(("error", int(line[6:])))
-                except ValueError:
-                    self._acks.put(("garbage", line))
+            elif line.startswith("error:") and line[6:].isdigit():
+                self._acks.put(("error", int(line[6:])))
             elif line.startswith("<") and line.endswith(">"):
                 try:
-                    self._status = parse_status(line)
-                    self._status_seq += 1
+                    st = parse_status(line, self.wco)
                 except ValueError:
                     self.unparsed.append(line)
+                else:
+                    if "WCO" in st.fields:
+                        self.wco = tuple(float(v) for v in st.fields["WCO"].split(","))
+                    self._status = st
+                    self._status_seq += 1
             elif line.startswith("ALARM:"):
                 try:
                     self.alarm = int(line[6:])
@@ -195,9 +253,8 @@ class GrblClient:
                 self._acks.put(("reset", None))
             elif line.startswith("[") or line.startswith("$") or line.startswith(">"):
                 self.messages.append(line)
-            else:
+            else:  # line noise: logged, never taken for an ack
                 self.unparsed.append(line)
-                self._acks.put(("garbage", line))
             self._cv.notify_all()
 
     def _wait_banner(self, seq: int, timeout: float) -> bool:
@@ -244,10 +301,7 @@ class GrblClient:
             raise GantryAlarmError(self.device, self.port, val, f"ALARM:{val} during {line!r}")
         if kind == "reset":
             raise self._err(DeviceError, f"controller reset while {line!r} was pending")
-        if kind == "io":
-            raise self._err(DeviceError, f"port lost ({val})")
-        self._desync = f"garbage {val!r}"
-        raise self._err(DeviceProtocolError, f"garbled reply {val!r} to {line!r}")
+        raise self._err(DeviceError, f"port lost ({val})")
 
     def status(self, timeout: float = 1.0) -> GrblStatus:
         """Ask with ``?`` and wait for the next report."""
@@ -261,8 +315,19 @@ class GrblClient:
 
     # --- motion -------------------------------------------------------------------------
     def home(self) -> None:
+        """``$H``; then the homed position must lie inside the configured limits."""
+        if self.settings.get(22) == 0:
+            raise self._err(DeviceError, "homing is disabled on the controller ($22=0); set $22=1 (docs/rig.md)")
         self.send("$H", timeout=self.config.home_timeout_s, allow_in_alarm=True)
         self.alarm = None
+        x, y = self.status().xy
+        (x0, x1), (y0, y1) = self.config.x_limits_mm, self.config.y_limits_mm
+        tol = self.config.position_tolerance_mm
+        if not (x0 - tol <= x <= x1 + tol and y0 - tol <= y <= y1 + tol):
+            raise self._err(GantryLimitError, (
+                f"after homing MPos ({x:.3f}, {y:.3f}) mm lies outside the configured limits x {(x0, x1)}, "
+                f"y {(y0, y1)}; stock GRBL homes to -$27 in machine space -$130..0: set the limits, "
+                f"tank origin and park position for this machine (docs/rig.md)"))
 
     def unlock(self) -> None:
         self.send("$X", allow_in_alarm=True)
@@ -275,7 +340,7 @@ class GrblClient:
                                               f"x {self.config.x_limits_mm}, y {self.config.y_limits_mm}")
 
     def move_to(self, x: float, y: float, feed_mm_min: float | None = None) -> GrblStatus:
-        """Absolute move in machine mm; returns the status once motion has ended at the target."""
+        """Move in machine mm (``G53``); returns the status once motion has ended at the target."""
         self.check_limits(x, y)
         feed = feed_mm_min or self.config.feed_mm_min
         if self.alarm is not None:
@@ -283,16 +348,23 @@ class GrblClient:
         here = self.status()
         if here.state == "Alarm" or self.alarm is not None:
             raise GantryAlarmError(self.device, self.port, self.alarm or 0, "in Alarm state; home or unlock first")
-        dist = math.dist(here.xy, (x, y))
-        self.send(f"G90 G21 G1 X{x:.3f} Y{y:.3f} F{feed:.0f}")
-        st = self.wait_idle(timeout=dist / feed * 60.0 * 1.5 + self.config.command_timeout_s)
+        dx, dy = x - here.xy[0], y - here.xy[1]
+        rate = min(feed, self.max_rate_mm_min(dx, dy) or feed)
+        accel = min(self.settings.get(120, 10.0), self.settings.get(121, 10.0)) or 10.0
+        expected_s = math.hypot(dx, dy) / rate * 60.0 + rate / 60.0 / accel  # cruise + ramps
+        self.send(f"G21 G53 G1 X{x:.3f} Y{y:.3f} F{feed:.0f}")
+        st = self.wait_idle(timeout=self.clock.to_wall(expected_s * 1.5) + self.config.command_timeout_s)
         if math.dist(st.xy, (x, y)) > self.config.position_tolerance_mm:
             raise self._err(DeviceError, f"stopped at {st.xy}, target ({x:.3f}, {y:.3f})")
         return st
 
     def wait_idle(self, timeout: float) -> GrblStatus:
-        """Sync point: ``G4 P0.01`` is acknowledged once the planner is empty."""
-        self.send("G4 P0.01", timeout=timeout)
+        """Sync point: ``G4 P0.01`` is acknowledged once the planner is empty. A time-out feed-holds."""
+        try:
+            self.send("G4 P0.01", timeout=timeout)
+        except DeviceTimeoutError as e:
+            self.feed_hold()
+            raise self._err(DeviceTimeoutError, f"{e.detail}; motion not finished, gantry feed-held") from None
         st = self.status()
         if st.state != "Idle":
             raise self._err(DeviceError, f"state {st.state} after motion, expected Idle")
@@ -315,20 +387,27 @@ class GrblClient:
         return ok
 
     def abort(self) -> list[str]:
-        """Feed hold, wait (briefly) for the hold to complete, soft reset. Never raises."""
+        """Feed hold, wait (bounded) until stopped (``Hold:0``, Idle or Alarm), soft reset. Never raises.
+
+        GRBL 1.1h ``mc_reset`` kills the steppers and raises ALARM:3 (position lost) for a reset while
+        in a cycle or an unfinished hold; at ``Hold:0`` the position is kept.
+        """
         problems = []
         try:
             self.feed_hold()
         except Exception as e:  # noqa: BLE001
             return [f"feed hold: {e}"]
         try:
-            t_end = self.clock.monotonic() + (0.0 if self.alarm is not None else 1.0)  # alarmed: already stopped
-            while self.clock.monotonic() < t_end:
+            t_end = self.clock.monotonic() + self.hold_timeout_s
+            while self.alarm is None:  # in alarm the steppers are already stopped
                 st = self.status(timeout=0.3)
-                if st.state in ("Hold:0",) or st.state == "Run":
-                    self.clock.sleep(0.05)
-                    continue
-                break
+                if st.state not in ("Run", "Jog", "Hold:1", "Home"):
+                    break
+                if self.clock.monotonic() >= t_end:
+                    problems.append(f"still {st.state} {self.hold_timeout_s:.1f} s after the feed hold; "
+                                    "reset anyway (position lost: home again)")
+                    break
+                self.clock.sleep(0.01)
         except Exception as e:  # noqa: BLE001
             problems.append(f"status after hold: {e}")
         try:

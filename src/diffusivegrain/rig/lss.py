@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 
 from .errors import DeviceError, DeviceProtocolError, DeviceTimeoutError, ServoFaultError
-from .transport import Clock, SerialLike, open_serial, reopen
+from .transport import PORT_ERRORS, Clock, SerialLike, open_serial, reopen
 
 BROADCAST_ID = 254
 
@@ -47,6 +47,7 @@ class LSSBusConfig:
     poll_s: float = 0.1  # status polling while legs rotate
     min_voltage_v: float = 6.0  # below this the servo is reported unhealthy
     max_temperature_c: float = 70.0
+    position_wrap_dd: int = 3600  # positions inside +-half of this may be wrapped (0: never unwrap)
 
     def __post_init__(self) -> None:
         if self.baud <= 0 or self.timeout_s <= 0 or self.retries < 0:
@@ -78,11 +79,20 @@ class RotationReport:
     start_dd: dict[int, int] = field(default_factory=dict)
     end_dd: dict[int, int] = field(default_factory=dict)
     stalls: list[int] = field(default_factory=list)
+    position_wrap_dd: int = 3600
 
     def turned_deg(self, sid: int) -> float | None:
-        if sid in self.start_dd and sid in self.end_dd:
-            return (self.end_dd[sid] - self.start_dd[sid]) / 10.0
-        return None
+        """End minus start position; a position the servo reports modulo one turn is unwrapped to the
+        whole turns nearest the commanded speed x duration (a stall shows in ``stalls``, not here)."""
+        if sid not in self.start_dd or sid not in self.end_dd:
+            return None
+        raw = self.end_dd[sid] - self.start_dd[sid]
+        period = self.position_wrap_dd
+        half = period // 2
+        if period and all(-half <= p[sid] <= half for p in (self.start_dd, self.end_dd)):
+            expected = self.wheel_dds.get(sid, 0) * self.duration_s
+            raw += period * round((expected - raw) / period)
+        return raw / 10.0
 
 
 class LSSBus:
@@ -96,6 +106,7 @@ class LSSBus:
         self._given = transport
         self.ser: SerialLike | None = None
         self.tx_log: list[bytes] = []
+        self._heard = False  # any valid reply since open (a wrong baud rate gives none)
 
     # --- connection ---------------------------------------------------------------------
     @property
@@ -112,7 +123,10 @@ class LSSBus:
         self.ser = reopen(self._given) if self._given is not None else open_serial(
             self.config.port, self.config.baud, self.config.timeout_s, self.device)
         self.ser.timeout = self.config.timeout_s
-        self.ser.reset_input_buffer()
+        if getattr(self.ser, "baudrate", self.config.baud) != self.config.baud:
+            self.ser.baudrate = self.config.baud
+        self._heard = False
+        self._io(self.ser.reset_input_buffer, "flush")
 
     def close(self) -> None:
         if self.ser is not None:
@@ -143,31 +157,53 @@ class LSSBus:
             raise self._err(DeviceError, "not open")
         frame = f"#{servo_id}{cmd}{'' if value is None else value}\r".encode()
         self.tx_log.append(frame)
+        self._io(lambda: self.ser.write(frame), "write")
+
+    def _io(self, op: Callable, what: str):
+        """A port operation; a port that fails or vanished (pyserial raises OSError subclasses) names the bus."""
         try:
-            self.ser.write(frame)
-        except OSError as e:
-            raise self._err(DeviceError, f"write failed ({e})") from None
+            return op()
+        except PORT_ERRORS as e:
+            raise self._err(DeviceError, f"{what} failed ({e}); was the adapter unplugged?") from None
 
     def query(self, servo_id: int, cmd: str, modifier: str = "") -> str:
-        """Send a query and return the value string of its checked reply."""
+        """Send a query and return the value string of its checked reply.
+
+        The input is flushed before each attempt, and drained for one more time-out after a
+        time-out, so a late reply is never taken for the answer to a later query.
+        """
         if servo_id == BROADCAST_ID:
             raise ValueError("never query the broadcast id on a shared bus")
         last: DeviceError | None = None
         for _ in range(self.config.retries + 1):
+            self._io(self.ser.reset_input_buffer, "flush")
             self.send(servo_id, cmd, modifier or None)
             try:
-                return self._read_reply(servo_id, cmd)
-            except (DeviceTimeoutError, DeviceProtocolError) as e:
+                value = self._read_reply(servo_id, cmd)
+                self._heard = True
+                return value
+            except DeviceTimeoutError as e:
                 last = e
-                self.ser.reset_input_buffer()
+                self._drain()
+            except DeviceProtocolError as e:
+                last = e
         assert last is not None
         raise last
 
+    def _drain(self) -> None:
+        """Read and drop whatever arrives within one time-out (a reply that came too late)."""
+        for _ in range(64):
+            if not self._io(lambda: self.ser.read_until(b"\r", 96), "read"):
+                return
+
     def _read_reply(self, servo_id: int, cmd: str) -> str:
-        raw = self.ser.read_until(b"\r", 96)
+        raw = self._io(lambda: self.ser.read_until(b"\r", 96), "read")
         what = f"servo {servo_id} {cmd}"
         if not raw:
-            raise self._err(DeviceTimeoutError, f"{what}: no reply within {self.config.timeout_s * 1000:.0f} ms")
+            hint = "" if self._heard else (
+                f"; nothing has answered on this bus since it opened: check baud (bus.baud = {self.config.baud}, "
+                f"LSS factory default 115200), power and servo ids")
+            raise self._err(DeviceTimeoutError, f"{what}: no reply within {self.config.timeout_s * 1000:.0f} ms{hint}")
         if not raw.endswith(b"\r"):
             raise self._err(DeviceProtocolError, f"{what}: incomplete reply {raw!r}")
         star = raw.rfind(b"*")
@@ -305,7 +341,7 @@ class LSSBus:
         """
         if speed_rad_s <= 0 or angle_rad < 0:
             raise ValueError("speed must be > 0 and angle >= 0")
-        rep = RotationReport()
+        rep = RotationReport(position_wrap_dd=self.config.position_wrap_dd)
         dds = int(round(math.degrees(speed_rad_s) * 10))
         ids = list(legs)
         try:

@@ -25,7 +25,7 @@ class ManipulatorConfig:
     gantry: GrblConfig = field(default_factory=GrblConfig)
     bus: LSSBusConfig = field(default_factory=LSSBusConfig)
     legs: dict[str, LegConfig] = field(default_factory=_default_manip_legs)
-    tank_origin_in_machine_mm: tuple[float, float] = (0.0, 0.0)  # machine xy of the tank-frame origin
+    tank_origin_in_machine_mm: tuple[float, float] = (-605.0, -605.0)  # machine xy of the tank-frame origin
     axis_signs: tuple[int, int] = (1, 1)  # machine axis direction per tank axis
     park_xy_mm: tuple[float, float] = (300.0, 560.0)  # tank frame; out of the way while the operator works
     orientation_range_deg: tuple[float, float] = (-90.0, 90.0)

@@ -7,11 +7,16 @@ time while drivers and emulators agree on how long a rotation took.
 """
 from __future__ import annotations
 
+import termios
 import threading
 import time
 from typing import Callable, Protocol
 
 from .errors import DevicePortError
+
+# what a failing or vanished port raises: pyserial's SerialException is an OSError; its flush on a
+# hung-up tty raises termios.error
+PORT_ERRORS = (OSError, termios.error)
 
 
 class SerialLike(Protocol):
@@ -35,6 +40,10 @@ class Clock:
         if s > 0:
             time.sleep(s)
 
+    def to_wall(self, s: float) -> float:
+        """Wall seconds that ``s`` clock seconds take (waits on queues and ports are in wall time)."""
+        return s
+
 
 class ScaledClock(Clock):
     """Time runs ``factor`` times faster than wall time (tests: a 2 s rotation takes 2/factor s)."""
@@ -52,6 +61,9 @@ class ScaledClock(Clock):
         if s > 0:
             time.sleep(s / self.factor)
 
+    def to_wall(self, s: float) -> float:
+        return s / self.factor
+
 
 def open_serial(port: str, baud: int, timeout: float, device: str):
     """Open a device path or pyserial URL; a failure names the device and the port."""
@@ -67,16 +79,23 @@ class InProcessTransport:
     """A pyserial-like endpoint whose other side is an emulator in the same process.
 
     ``write`` hands bytes to ``sink``; the emulator pushes its output with :meth:`feed` (from any
-    thread). Reads block up to ``timeout`` like pyserial.
+    thread). Reads block up to ``timeout`` like pyserial. ``on_open`` runs whenever the port is
+    opened (a board that resets on DTR); with it the transport starts closed, as pyserial's
+    ``do_not_open``. ``baudrate`` is what the driver set; :meth:`vanish` makes the port fail as an
+    unplugged USB adapter does.
     """
 
-    def __init__(self, sink: Callable[[bytes], None], timeout: float | None = 0.1, port: str = "inproc://"):
+    def __init__(self, sink: Callable[[bytes], None], timeout: float | None = 0.1, port: str = "inproc://",
+                 on_open: Callable[[], None] | None = None, baudrate: int = 115200):
         self._sink = sink
         self.timeout = timeout
         self.port = port
+        self.baudrate = baudrate
+        self._on_open = on_open
         self._buf = bytearray()
         self._cv = threading.Condition()
-        self.is_open = True
+        self.is_open = on_open is None
+        self.vanished = False
         self.fd = None  # no OS file descriptor (the dead-man guard needs one)
 
     # emulator side
@@ -91,7 +110,22 @@ class InProcessTransport:
         with self._cv:
             return len(self._buf)
 
+    def vanish(self) -> None:
+        """The device node disappears: reads and writes raise as pyserial's do."""
+        with self._cv:
+            self.vanished = True
+            self._cv.notify_all()
+
+    def _check(self, op: str = "read") -> None:
+        if self.vanished:
+            import serial
+
+            raise serial.SerialException("write failed: [Errno 5] Input/output error" if op == "write" else
+                                         "device reports readiness to read but returned no data "
+                                         "(device disconnected or multiple access on port?)")
+
     def write(self, data: bytes) -> int:
+        self._check("write")
         if not self.is_open:
             raise OSError(f"{self.port}: port is closed")
         self._sink(bytes(data))
@@ -104,6 +138,7 @@ class InProcessTransport:
         deadline = None if self.timeout is None else time.monotonic() + self.timeout
         with self._cv:
             while True:
+                self._check()
                 n = pred(self._buf)
                 if n > 0:
                     out = bytes(self._buf[:n])
@@ -143,6 +178,8 @@ class InProcessTransport:
         with self._cv:
             self.is_open = True
             self._buf.clear()
+        if self._on_open is not None:
+            self._on_open()
 
 
 def reopen(t):

@@ -5,11 +5,19 @@ position integrated over the shared clock (``QD``, 0.1 deg), halt/hold (``H``), 
 voltage/temperature/current, model and firmware, ``RESET`` with a 1.25 s deaf start-up, SafeMode
 (entered on demand; only ``RESET`` leaves it) and broadcast id 254 (acts, never answers).
 Unknown commands are ignored, as the servos do. Every frame received is logged in ``rx_log``.
+
+Line behaviour (LSS-ST1 manual, "LSS communication protocol" and "Configure baud rate (CB)"): the
+servos listen at one baud rate (factory 115200); bytes sent at another rate arrive as framing
+garbage and are never answered. ``reply_delay_s`` makes replies arrive late (a slow or busy bus),
+and a servo may report its position modulo one turn (``position_wrap_dd``, 3600 = 0.1 deg units)
+instead of the virtual multi-turn position; the ST1's wheel-mode reporting is unconfirmed on
+hardware, so both are options. An unplugged adapter is the transport's ``vanish()``.
 """
 from __future__ import annotations
 
 import re
 import threading
+import time
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -47,14 +55,18 @@ class ServoState:
     mute: bool = False  # acts on commands but never answers (broken reply line: read timeouts)
     garble: bool = False  # answers with line noise
     reply_as: int | None = None  # answers with another id
+    reply_delay_s: float = 0.0  # answers this long after the query (clock seconds)
+    position_wrap_dd: int = 0  # QD reports position modulo this (e.g. 3600), centred on 0; 0 = virtual
     commands: list[str] = field(default_factory=list)  # action commands received, e.g. "WD1800"
 
 
 class LSSBusEmulator:
     """All servos on one bus. ``receive(bytes)`` in; output goes to ``emit`` (set by the transport)."""
 
-    def __init__(self, servo_ids=(0,), clock: Clock | None = None, **servo_kw):
+    def __init__(self, servo_ids=(0,), clock: Clock | None = None, baud: int = 115200, **servo_kw):
         self.clock = clock or Clock()
+        self.baud = baud
+        self.line_baud = baud  # the rate the host sends at (set by the transport)
         self.servos: dict[int, ServoState] = {i: ServoState(i, **servo_kw) for i in servo_ids}
         self.emit: Callable[[bytes], None] = lambda b: None
         self.rx_log: list[bytes] = []
@@ -79,6 +91,8 @@ class LSSBusEmulator:
     # --- byte interface -----------------------------------------------------------------
     def receive(self, data: bytes) -> None:
         with self._lock:
+            if self.line_baud != self.baud:
+                data = bytes((b * 7 + 0x55) & 0xFF for b in data if b != 0x0D)  # framing errors: never a frame
             self._rx += data
             while True:
                 i = self._rx.find(b"\r")
@@ -149,9 +163,9 @@ class LSSBusEmulator:
         else:
             v = {
                 "QV": str(s.voltage_mv), "QT": str(s.temperature_dc), "QC": str(s.current_ma),
-                "QD": str(int(round(s.position_dd))), "QWD": str(int(round(s.wheel_dds))),
+                "QD": str(self._reported_position(s)), "QWD": str(int(round(s.wheel_dds))),
                 "QWR": str(int(round(s.wheel_dds * 60 / 3600))), "QMS": s.model, "QF": str(s.firmware),
-                "QN": s.serial_number, "QID": str(s.servo_id), "QB": "115200", "QFD": "DIS",
+                "QN": s.serial_number, "QID": str(s.servo_id), "QB": str(self.baud), "QFD": "DIS",
             }[cmd]
         sid = s.servo_id if s.reply_as is None else s.reply_as
         reply = f"*{sid}{cmd}{v}\r".encode()
@@ -159,4 +173,21 @@ class LSSBusEmulator:
             reply = b"*\x8f\xf3" + bytes(reversed(reply[1:-1])) + b"\xfe\r"
         if self.noise:
             reply, self.noise = self.noise + reply, b""
+        if s.reply_delay_s > 0:
+            t_due = self.clock.monotonic() + s.reply_delay_s
+            threading.Thread(target=self._emit_at, args=(t_due, reply), daemon=True).start()
+        else:
+            self.emit(reply)
+
+    def _emit_at(self, t_due: float, reply: bytes) -> None:
+        while self.clock.monotonic() < t_due:
+            time.sleep(0.001)
         self.emit(reply)
+
+    @staticmethod
+    def _reported_position(s: ServoState) -> int:
+        p = int(round(s.position_dd))
+        if s.position_wrap_dd:
+            half = s.position_wrap_dd // 2
+            p = (p + half) % s.position_wrap_dd - half
+        return p
