@@ -8,6 +8,7 @@ from diffusivegrain.rig.emulators.realsense_synth import write_synthetic_db3
 from diffusivegrain.rig.transport import ScaledClock
 
 SPEED = 25.0  # emulated time runs 25x faster: one 2 s leg turn takes 80 ms
+FAST_GANTRY = {110: 6000.0, 111: 6000.0, 120: 500.0, 121: 500.0}  # a tuned machine: keeps the tests short
 
 
 @pytest.fixture(scope="session")
@@ -29,14 +30,14 @@ def clock():
 @pytest.fixture
 def bench(db3, clock):
     """Every device in-process."""
-    with EmulatedBench(pty=False, clock=clock, db3=db3, homing_s=0.2) as b:
+    with EmulatedBench(pty=False, clock=clock, db3=db3, homing_s=0.2, grbl_settings=FAST_GANTRY) as b:
         yield b
 
 
 @pytest.fixture
 def pty_bench(db3, clock):
     """Every serial device behind its own pty (real serial.Serial)."""
-    with EmulatedBench(pty=True, clock=clock, db3=db3, homing_s=0.2) as b:
+    with EmulatedBench(pty=True, clock=clock, db3=db3, homing_s=0.2, grbl_settings=FAST_GANTRY) as b:
         yield b
 
 

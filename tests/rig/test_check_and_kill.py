@@ -32,7 +32,9 @@ def test_check_cli_emulate():
     r = subprocess.run([sys.executable, "-m", "diffusivegrain.rig.check", "--emulate"], capture_output=True,
                        text=True, timeout=60, cwd=ROOT)
     assert r.returncode == 0, r.stderr
-    assert r.stdout.strip().endswith("all devices OK") and "gantry" in r.stdout and "robot RH (id 14)" in r.stdout
+    # params.yaml rig.real as shipped (stock GRBL machine space) against the stock-firmware emulators
+    assert r.stdout.strip().endswith("all devices OK") and "robot RH (id 4)" in r.stdout
+    assert "machine space X -700..0 Y -700..0 mm, max rate 500/500 mm/min" in r.stdout
 
 
 CHILD = textwrap.dedent("""

@@ -20,7 +20,7 @@ from diffusivegrain.rig.errors import (
 )
 from diffusivegrain.rig.real_rig import RealRig, real_rig_config_from_params
 
-from .conftest import auto_confirm
+from .conftest import FAST_GANTRY, auto_confirm
 
 SETUP = TrialSetup("manipulator", 20.0, (ObstacleSpec(250.0, 300.0, radius_mm=22.0),), 15.0, (260.0, 220.0))
 
@@ -92,7 +92,7 @@ def test_operator_can_stop(bench, clock):
 def test_missing_port_names_device_and_stops_the_rest(db3, clock):
     from diffusivegrain.rig.emulators.bench import EmulatedBench
 
-    with EmulatedBench(pty=False, clock=clock, db3=db3, homing_s=0.1) as b:
+    with EmulatedBench(pty=False, clock=clock, db3=db3, homing_s=0.1, grbl_settings=FAST_GANTRY) as b:
         cfg = b.config()
         cfg = dataclasses.replace(cfg, manipulator=dataclasses.replace(
             cfg.manipulator, gantry=dataclasses.replace(cfg.manipulator.gantry, port="/dev/ttyACM-gone")))
@@ -166,7 +166,7 @@ def test_fault_garbage_bytes(bench, clock, tmp_path):
 def test_fault_camera_frame_timeout(db3, clock, tmp_path):
     from diffusivegrain.rig.emulators.bench import EmulatedBench
 
-    with EmulatedBench(pty=False, clock=clock, db3=db3, homing_s=0.1) as b:
+    with EmulatedBench(pty=False, clock=clock, db3=db3, homing_s=0.1, grbl_settings=FAST_GANTRY) as b:
         # 10 recorded frames, 4 eaten by warm-up: 6 left for the 9 observations of 8 steps. The margin
         # keeps a frame or two that playback drops under load from emptying the recording early.
         cam = dataclasses.replace(b.config().camera, loop=False, warmup_frames=4, frame_timeout_ms=200)
@@ -175,6 +175,36 @@ def test_fault_camera_frame_timeout(db3, clock, tmp_path):
         _, n = _capture_with_fault(b, clock, tmp_path, lambda s: None, CameraTimeoutError, "no frame within 200 ms",
                                    spec_actions=8)
         assert n >= 1
+
+
+def test_default_params_capture_on_stock_firmware(db3, clock, tmp_path):
+    """params.yaml rig.real as shipped, stock GRBL 1.1h ($110 = 500 mm/min, machine space -$130..0):
+    connect homes to -$27, reset parks, and one trial runs to completion."""
+    from pathlib import Path
+
+    from diffusivegrain.config import load_params
+    from diffusivegrain.rig.emulators.bench import EmulatedBench
+
+    section = load_params(Path(__file__).parents[2] / "params.yaml")["rig"]["real"]
+    plan = build_plan({"seed": 0, "slope_deg": 20.0, "protocols": {
+        "manipulator": {"both_legs_per_orientation": 1, "single_leg_per_orientation": 0, "steps": 1,
+                        "orientations_deg": [0]}}})
+    with EmulatedBench.for_params(section, pty=False, clock=clock, db3=db3, homing_s=0.2) as b:
+        rig = RealRig(b.params_config(section), prompt=auto_confirm(), say=lambda s: None, transports=b.transports,
+                      clock=clock)
+        shipped = real_rig_config_from_params(section).manipulator
+        assert rig.config.manipulator == dataclasses.replace(shipped, gantry=dataclasses.replace(
+            shipped.gantry, port=b.port("manipulator.gantry")), bus=dataclasses.replace(
+            shipped.bus, port=b.port("manipulator.bus")))  # only the ports differ
+        with rig:
+            assert b.grbl.homed and b.grbl.rx_lines[:4] == ["$I", "$$", "$#", "$H"]
+            summary = run_capture(rig, plan, tmp_path, "smoke", progress=False)
+        assert len(summary.captured) == 1 and not summary.skipped
+        park = rig.manipulator.to_machine(rig.manipulator.config.park_xy_mm)
+        assert f"G21 G53 G1 X{park[0]:.3f} Y{park[1]:.3f} F3000" in b.grbl.rx_lines
+        assert b.grbl.alarms == []
+    (t,) = iter_trials(tmp_path)
+    assert t.meta["n_steps"] == 1 and t.steps[0]["commanded"]["turned_deg"]
 
 
 def test_full_protocol_run_through_real_rig(bench, clock, tmp_path):

@@ -1,7 +1,8 @@
 """``check``: connect to every rig device and print a health table. Nothing moves.
 
     python -m diffusivegrain.rig.check              # devices from params.yaml rig.real
-    python -m diffusivegrain.rig.check --emulate    # emulated servos, gantry and camera behind ptys
+    python -m diffusivegrain.rig.check --emulate    # the same params against emulated servos, gantry
+                                                    # (stock GRBL 1.1h) and camera behind ptys
 
 Exit status 0 when every device is healthy, 1 otherwise. Missing devices are named with their port.
 """
@@ -62,8 +63,11 @@ def _rows(config: RealRigConfig, transports: dict[str, SerialLike]) -> list[tupl
                 st = g.status()
                 state = "OK" if st.state in ("Idle", "Alarm") and g.alarm in (None,) else "FAULT"
                 note = " (needs homing)" if st.state == "Alarm" else ""
+                space = (f", machine space X {-g.settings[130]:.0f}..0 Y {-g.settings[131]:.0f}..0 mm, "
+                         f"max rate {g.settings[110]:.0f}/{g.settings[111]:.0f} mm/min"
+                         if all(k in g.settings for k in (110, 111, 130, 131)) else "")
                 rows.append(("gantry", g.port, state, f"{g.version} state {st.state}{note}, "
-                                                      f"MPos {st.mpos[0]:.3f},{st.mpos[1]:.3f} mm"))
+                                                      f"MPos {st.mpos[0]:.3f},{st.mpos[1]:.3f} mm{space}"))
             except DeviceError as e:
                 rows.append(("gantry", g.port, "MISSING" if "cannot open" in e.detail or "banner" in e.detail
                              else "FAULT", e.detail))
@@ -93,23 +97,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--emulate", action="store_true", help="check emulated devices behind ptys")
     ap.add_argument("--params", default="params.yaml", help="params file with a rig.real section")
     args = ap.parse_args(argv)
+    from ..config import load_params
+
+    params = load_params(args.params)
+    section = (params.get("rig") or {}).get("real")
+    if section is None:
+        print(f"{args.params}: no rig.real section (see diffusivegrain/rig/real_rig.py)", file=sys.stderr)
+        return 2
     if args.emulate:
         from .emulators.bench import EmulatedBench
 
-        with EmulatedBench(pty=True) as bench:
+        with EmulatedBench.for_params(section, pty=True) as bench:
             bench.boot()
-            cfg = bench.config()
+            cfg = bench.params_config(section)
             print(f"emulated devices: {', '.join(f'{k} on {b.port}' for k, b in bench.bridges.items())}, "
                   f"camera {bench.db3.name}")
             table = run_check(cfg)
     else:
-        from ..config import load_params
-
-        params = load_params(args.params)
-        section = (params.get("rig") or {}).get("real")
-        if section is None:
-            print(f"{args.params}: no rig.real section (see diffusivegrain/rig/real_rig.py)", file=sys.stderr)
-            return 2
         table = run_check(section)
     print(table)
     return 0 if table.endswith("all devices OK") else 1
