@@ -57,8 +57,8 @@ rig:
       warmup_frames: 30
       frames_per_observation: 5
       frame_timeout_ms: 1000
-      spatial: {magnitude: 2, smooth_alpha: 0.5, smooth_delta: 20}
-      temporal: {smooth_alpha: 0.4, smooth_delta: 20}
+      spatial: {magnitude: 1, smooth_alpha: 0.65, smooth_delta: 20}   # keeps obstacle heights (docs/rig.md)
+      temporal: {enabled: false, smooth_alpha: 0.4, smooth_delta: 20}  # never used during actions
       hole_filling: {mode: 1}
     calibration:
       height_above_sand_mm: 600.0   # camera centre above the groomed surface, along the tank normal

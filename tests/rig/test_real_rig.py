@@ -45,7 +45,8 @@ def test_docstring_yaml_is_the_params_section():
     block = doc.split("::\n", 1)[1].split("\nSafety:")[0]
     section = yaml.safe_load(block)["real"]
     cfg = real_rig_config_from_params(section)
-    assert cfg.camera.spatial.magnitude == 2 and cfg.camera.temporal.smooth_alpha == 0.4
+    assert cfg.camera.spatial.magnitude == 1 and cfg.camera.spatial.smooth_alpha == 0.65
+    assert not cfg.camera.temporal.enabled and cfg.camera.temporal.smooth_alpha == 0.4
     assert cfg.manipulator.legs["RF"].direction == -1 and cfg.robot.legs["RH"].servo_id == 4
     assert cfg.leg_speed_rad_s == pytest.approx(math.pi)
     with pytest.raises(ValueError, match=r"rig.real.manipulator.bus: unknown key\(s\) \['prot'\]"):
@@ -75,7 +76,7 @@ def test_operator_flow_and_actions(bench, clock):
         assert bench.grbl.mpos[:2] == pytest.approx(list(rig.manipulator.to_machine(park)))  # G-code reached GRBL
         cal = rig.calibration()
         assert cal.depth_scale_m == pytest.approx(0.001) and cal.fx == pytest.approx(427.0)
-        assert cal.slope_deg == 20.0 and cal.extra["filters"]["spatial"]["magnitude"] == 2
+        assert cal.slope_deg == 20.0 and cal.extra["filters"]["spatial"]["magnitude"] == 1
         rig.reset(TrialSetup("robot", 20.0, (), 30.0, (300.0, 150.0)))
         assert "place the robot at x=300.0 y=150.0 mm, heading +30.0 deg" in said[-1]
         res = rig.execute(ActionCommand("LP"))

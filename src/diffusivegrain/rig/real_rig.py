@@ -16,8 +16,8 @@
         warmup_frames: 30
         frames_per_observation: 5
         frame_timeout_ms: 1000
-        spatial: {magnitude: 2, smooth_alpha: 0.5, smooth_delta: 20}
-        temporal: {smooth_alpha: 0.4, smooth_delta: 20}
+        spatial: {magnitude: 1, smooth_alpha: 0.65, smooth_delta: 20}   # keeps obstacle heights (docs/rig.md)
+        temporal: {enabled: false, smooth_alpha: 0.4, smooth_delta: 20}  # never used during actions
         hole_filling: {mode: 1}
       calibration:
         height_above_sand_mm: 600.0   # camera centre above the groomed surface, along the tank normal
@@ -373,7 +373,7 @@ class RealRig(Rig):
 
         def grab() -> None:  # frames during the action, evenly spaced in time
             if len(frames) < n_during and self.clock.monotonic() - t_start >= (len(frames) + 0.5) * duration / n_during:
-                frames.append(self.camera.read())
+                frames.append(self.camera.read(during_action=True))
 
         if self.setup.kind == "manipulator":
             m = self.manipulator

@@ -1,7 +1,12 @@
 """Intel RealSense depth camera (D435i, top-down) through pyrealsense2.
 
 A z16 depth stream (848x480 or 1280x720) with optional colour aligned to depth, post-processed by
-spatial -> temporal -> hole-filling filters (the authors: spatial (2, 0.5, 20), temporal (0.4, 20)).
+spatial -> temporal -> hole-filling filters. The authors used spatial (2, 0.5, 20) and temporal
+(0.4, 20); on the synthetic recording of :mod:`.filter_study` those shift a tilted plane by about
++3 mm and flatten a 30 mm hemisphere's top by about 6 mm, so the defaults are one spatial pass at
+alpha 0.65 (heights kept, noise 1.0 -> 0.6 mm) and no temporal filter (docs/rig.md). When the
+temporal filter is enabled it starts afresh at every :meth:`RealSenseCamera.observe` (its history
+never spans an action) and frames read during an action (``read(during_action=True)``) skip it.
 ``source="file"`` plays a ``.bag``/``.db3`` recording in place of the live camera; ``record_to``
 records a live session to ``.db3`` so it can be replayed. Warm-up frames are dropped; a frame that
 does not arrive within ``frame_timeout_ms`` raises :class:`CameraTimeoutError`.
@@ -24,15 +29,15 @@ RESOLUTIONS = ((848, 480), (1280, 720))
 @dataclass(frozen=True)
 class SpatialFilterConfig:
     enabled: bool = True
-    magnitude: int = 2
-    smooth_alpha: float = 0.5
+    magnitude: int = 1  # passes; 2 (librealsense default) flattens obstacle tops (filter_study)
+    smooth_alpha: float = 0.65
     smooth_delta: float = 20.0
     holes_fill: int = 0
 
 
 @dataclass(frozen=True)
 class TemporalFilterConfig:
-    enabled: bool = True
+    enabled: bool = False  # lags moving sand by ~1.3 px/frame and offsets depth ~1 mm (filter_study)
     smooth_alpha: float = 0.4
     smooth_delta: float = 20.0
     persistence: int = 3  # librealsense default ("valid in 2 of last 4")
@@ -84,7 +89,7 @@ class RealSenseConfig:
                 d[k] = cls(**d[k])
             elif isinstance(d.get(k), (list, tuple)):  # spatial: [magnitude, alpha, delta]; temporal: [alpha, delta]
                 names = ("magnitude", "smooth_alpha", "smooth_delta") if k == "spatial" else ("smooth_alpha", "smooth_delta")
-                d[k] = cls(**dict(zip(names, d[k])))
+                d[k] = cls(enabled=True, **dict(zip(names, d[k])))
         return RealSenseConfig(**d)
 
 
@@ -109,6 +114,8 @@ class RealSenseCamera:
         self.config = config
         self._pipe = None
         self._filters: list = []
+        self._temporal = None
+        self._rs = None
         self.info: CameraInfo | None = None
         self.last_color: np.ndarray | None = None
         self.last_meta: dict[str, Any] = {}
@@ -168,6 +175,7 @@ class RealSenseCamera:
                 width=intr.width, height=intr.height, fx=intr.fx, fy=intr.fy, cx=intr.ppx, cy=intr.ppy,
                 distortion=tuple(float(v) for v in intr.coeffs), source=c.source,
             )
+            self._rs = rs
             self._filters = self._make_filters(rs)
             self._align = rs.align(rs.stream.depth) if c.color else None
             self._pipe = pipe
@@ -195,11 +203,8 @@ class RealSenseCamera:
             f.set_option(rs.option.holes_fill, c.spatial.holes_fill)
             out.append(f)
         if c.temporal.enabled:
-            f = rs.temporal_filter()  # stateful: one instance per camera
-            f.set_option(rs.option.filter_smooth_alpha, c.temporal.smooth_alpha)
-            f.set_option(rs.option.filter_smooth_delta, c.temporal.smooth_delta)
-            f.set_option(rs.option.holes_fill, c.temporal.persistence)
-            out.append(f)
+            self._temporal = self._new_temporal(rs)
+            out.append(self._temporal)
         if use_disp:
             out.append(rs.disparity_transform(False))
         if c.hole_filling.enabled:
@@ -207,6 +212,14 @@ class RealSenseCamera:
             f.set_option(rs.option.holes_fill, c.hole_filling.mode)
             out.append(f)
         return out
+
+    def _new_temporal(self, rs):
+        t = self.config.temporal
+        f = rs.temporal_filter()  # stateful: its history is every frame it has seen
+        f.set_option(rs.option.filter_smooth_alpha, t.smooth_alpha)
+        f.set_option(rs.option.filter_smooth_delta, t.smooth_delta)
+        f.set_option(rs.option.holes_fill, t.persistence)
+        return f
 
     def _next_frameset(self):
         ok, fs = self._pipe.try_wait_for_frames(self.config.frame_timeout_ms)
@@ -216,8 +229,8 @@ class RealSenseCamera:
         self.frames_read += 1
         return fs
 
-    def read(self) -> DepthFrame:
-        """The next frame through the filters."""
+    def read(self, during_action: bool = False) -> DepthFrame:
+        """The next frame through the filters; ``during_action`` skips the temporal filter (moving sand)."""
         if self._pipe is None:
             raise DeviceNotConnectedError(f"{self.device} on {self.port}: not connected")
         fs = self._next_frameset()
@@ -231,7 +244,8 @@ class RealSenseCamera:
         self.last_meta = {"frame_number": int(depth.get_frame_number()), "device_timestamp_ms": depth.get_timestamp()}
         f = depth
         for flt in self._filters:
-            f = flt.process(f)
+            if not (during_action and flt is self._temporal):
+                f = flt.process(f)
         arr = np.asanyarray(f.get_data()).copy()
         if arr.dtype != np.uint16 or arr.shape != (self.info.height, self.info.width):
             raise self._err(DeviceError, f"filtered depth is {arr.dtype} {arr.shape}, expected uint16 "
@@ -245,6 +259,10 @@ class RealSenseCamera:
         if self.config.source == "live":
             while self._pipe.poll_for_frames():
                 pass
+        if self._temporal is not None:  # history from this observation's frames only
+            fresh = self._new_temporal(self._rs)
+            self._filters[self._filters.index(self._temporal)] = fresh
+            self._temporal = fresh
         frame = None
         for _ in range(self.config.frames_per_observation):
             frame = self.read()

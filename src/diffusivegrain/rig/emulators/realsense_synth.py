@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import gc
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -26,8 +27,13 @@ def synthetic_depth(width: int, height: int, k: int, base_mm: int = 600) -> np.n
 
 
 def write_synthetic_db3(path: str | Path, width: int = 848, height: int = 480, fps: int = 30, n_frames: int = 10,
-                        color: bool = False, base_mm: int = 600) -> Path:
-    """Record ``n_frames`` depth frames (z16, 1 mm units) and optionally rgb8 colour to ``path`` (.db3)."""
+                        color: bool = False, base_mm: int = 600,
+                        depth_fn: Callable[[int], np.ndarray] | None = None) -> Path:
+    """Record ``n_frames`` depth frames (z16, 1 mm units) and optionally rgb8 colour to ``path`` (.db3).
+
+    Frame ``k`` is ``depth_fn(k)`` (a ``(height, width)`` uint16 array in mm), by default
+    :func:`synthetic_depth`.
+    """
     import pyrealsense2 as rs
 
     path = Path(path)
@@ -72,7 +78,7 @@ def write_synthetic_db3(path: str | Path, width: int = 848, height: int = 480, f
         ts = k * 1000.0 / fps
         for sensor, prof, bpp in sensors:
             if bpp == 2:
-                img = synthetic_depth(width, height, k, base_mm)
+                img = synthetic_depth(width, height, k, base_mm) if depth_fn is None else depth_fn(k)
             else:
                 img = np.full((height, width, 3), (k * 20) % 255, np.uint8)
             f = rs.software_video_frame()  # one per frame: reusing one segfaults
