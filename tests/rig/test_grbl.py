@@ -1,6 +1,7 @@
 """GRBL 1.1h: the emulator against the firmware's documented behaviour, and the client against the emulator."""
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 
@@ -240,11 +241,14 @@ def test_work_offsets_never_shift_moves(grbl, clock):
 
 
 def test_move_time_out_uses_the_max_rate(grbl, clock):
-    """A 400 mm move commanded at 3000 mm/min runs at the stock $110 = 500 mm/min (48 s)."""
+    """A commanded F3000 runs at $110/$111 (stock 500 mm/min; 20 here so the 25x clock shows it):
+    a 10 mm move takes 30 s, not the 0.2 s the commanded feed suggests."""
+    grbl.settings[110] = grbl.settings[111] = 20.0
     c = _client(grbl, clock)
+    c.config = dataclasses.replace(c.config, command_timeout_s=0.3)
     c.home()
-    st = c.move_to(-401.0, -1.0)
-    assert st.xy == pytest.approx((-401.0, -1.0))
+    st = c.move_to(-11.0, -1.0)
+    assert st.xy == pytest.approx((-11.0, -1.0))
     c.close()
 
 
