@@ -184,7 +184,7 @@ class GrblClient:
                 g54, g92 = (vals, g92) if m.startswith("[G54:") else (g54, vals)
         with self._cv:
             self.wco = tuple(a + b for a, b in zip(g54, g92))
-        for axis, name, key in ((0, "x_limits_mm", 130), (1, "y_limits_mm", 131)):
+        for name, key in (("x_limits_mm", 130), ("y_limits_mm", 131)):
             lo, hi = getattr(self.config, name)
             travel = self.settings.get(key)
             if travel is not None and not (-travel <= lo and hi <= 0.0):
@@ -202,8 +202,9 @@ class GrblClient:
 
     @property
     def hold_timeout_s(self) -> float:
-        """Bound on the feed-hold deceleration: the fastest rate over the slowest acceleration, plus margin."""
-        rate = max(self.settings.get(110, 0.0), self.settings.get(111, 0.0), self.config.feed_mm_min) / 60.0
+        """Bound on the feed-hold deceleration (clock s): top rate over the slowest acceleration, plus margin."""
+        caps = [self.settings[k] for k in (110, 111) if k in self.settings]
+        rate = min(self.config.feed_mm_min, max(caps, default=self.config.feed_mm_min)) / 60.0
         accel = min(self.settings.get(120, 10.0), self.settings.get(121, 10.0)) or 10.0
         return 1.5 * rate / accel + 0.5
 
@@ -359,7 +360,8 @@ class GrblClient:
         return st
 
     def wait_idle(self, timeout: float) -> GrblStatus:
-        """Sync point: ``G4 P0.01`` is acknowledged once the planner is empty. A time-out feed-holds."""
+        """Sync point: ``G4 P0.01`` is acknowledged once the planner is empty (``timeout`` in wall
+        seconds, like every wait on the port). A time-out feed-holds."""
         try:
             self.send("G4 P0.01", timeout=timeout)
         except DeviceTimeoutError as e:
