@@ -16,8 +16,8 @@
         warmup_frames: 30
         frames_per_observation: 5
         frame_timeout_ms: 1000
-        spatial: {magnitude: 2, smooth_alpha: 0.5, smooth_delta: 20}
-        temporal: {smooth_alpha: 0.4, smooth_delta: 20}
+        spatial: {magnitude: 1, smooth_alpha: 0.65, smooth_delta: 20}   # keeps obstacle heights (docs/rig.md)
+        temporal: {enabled: false, smooth_alpha: 0.4, smooth_delta: 20}  # never used during actions
         hole_filling: {mode: 1}
       calibration:
         height_above_sand_mm: 600.0   # camera centre above the groomed surface, along the tank normal
@@ -29,8 +29,8 @@
         gantry:
           port: /dev/ttyACM0
           baud: 115200
-          x_limits_mm: [0.0, 600.0]   # soft limits, machine mm
-          y_limits_mm: [0.0, 600.0]
+          x_limits_mm: [-610.0, -1.0] # soft limits, machine mm: stock GRBL space is -$130..0, home -$27
+          y_limits_mm: [-610.0, -1.0] # (docs/rig.md: set them for your machine)
           feed_mm_min: 3000
           home_on_connect: true
         bus:
@@ -39,9 +39,9 @@
         legs:
           LF: {servo_id: 1, direction: 1}    # direction: wheel-speed sign that turns the leg backward
           RF: {servo_id: 2, direction: -1}
-        tank_origin_in_machine_mm: [0.0, 0.0]
+        tank_origin_in_machine_mm: [-605.0, -605.0]  # machine xy of the tank-frame origin
         axis_signs: [1, 1]
-        park_xy_mm: [300.0, 560.0]
+        park_xy_mm: [300.0, 560.0]    # tank frame; the operator works below it
       robot:                          # null when no quadruped is connected
         bus: {port: /dev/ttyUSB1, baud: 115200}
         legs:
@@ -373,7 +373,7 @@ class RealRig(Rig):
 
         def grab() -> None:  # frames during the action, evenly spaced in time
             if len(frames) < n_during and self.clock.monotonic() - t_start >= (len(frames) + 0.5) * duration / n_during:
-                frames.append(self.camera.read())
+                frames.append(self.camera.read(during_action=True))
 
         if self.setup.kind == "manipulator":
             m = self.manipulator
