@@ -178,6 +178,13 @@ class ManipulatorProtocolParams(ProtocolParams):
     single_leg_per_orientation: NonNegInt
     steps: PosInt
     orientations_deg: list[float] = None
+    hub_lead_mm: Annotated[list[NonNeg], Field(min_length=2, max_length=2)] = None
+
+    @model_validator(mode="after")
+    def _lead_ordered(self):
+        if self.hub_lead_mm is not None and self.hub_lead_mm[0] > self.hub_lead_mm[1]:
+            raise ValueError("hub_lead_mm: [low, high] with low <= high")
+        return self
 
 
 class RobotProtocolParams(ProtocolParams):

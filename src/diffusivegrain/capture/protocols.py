@@ -130,6 +130,7 @@ def manipulator(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
     orientations = [float(o) for o in p.get("orientations_deg", [0, 15, 30])]
     plan = [(o, "both") for o in orientations for _ in range(both)]
     plan += [(o, leg) for o in orientations for leg in ("left", "right") for _ in range(single)]
+    lead = tuple(float(v) for v in p.get("hub_lead_mm", (30.0, 55.0)))
     specs = []
     for i, (orient, group) in enumerate(plan):
         rng = _rng(seed, w, i)
@@ -141,7 +142,7 @@ def manipulator(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
             a = math.radians(orient)
             leg_dx = {"both": float(rng.choice([-75.0, 75.0])), "left": -75.0, "right": 75.0}[group]
             hub_x = target.x_mm + float(rng.normal(0, 12))
-            hub_y = target.y_mm - float(rng.uniform(40, 95))
+            hub_y = target.y_mm - float(rng.uniform(*lead))
             cx = hub_x - leg_dx * math.cos(a)  # the leg sits at +-75 mm along the bar's right axis
             cy = hub_y - leg_dx * math.sin(a)
             cx = float(np.clip(cx, 60, 540))
