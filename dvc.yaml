@@ -25,12 +25,12 @@ stages:
       - src/diffusivegrain/vision
       - raw
     params:
+      - size
       - preexperiments
     outs:
-      - reports/fig3_pre_experiments.png:
+      - reports/${size}/fig3_pre_experiments.png:
           cache: false
-    metrics:
-      - reports/pre_experiments.json:
+      - reports/${size}/pre_experiments.json:
           cache: false
 
   convert:
@@ -48,8 +48,7 @@ stages:
       - processed/manipulator.h5
       - processed/robot.h5
       - processed/experiment.h5
-    metrics:
-      - processed/convert_report.json:
+      - reports/${size}/convert_report.json:
           cache: false
 
   augment:
@@ -63,7 +62,7 @@ stages:
       - sizes.${size}.augment
     outs:
       - processed/robot_augmented.h5
-      - reports/fig_augmentation.png:
+      - reports/${size}/fig_augmentation.png:
           cache: false
 
   train_env:
@@ -91,3 +90,39 @@ stages:
     outs:
       - models/robot:
           persist: true
+
+  report:
+    cmd: python pipeline/report.py
+    deps:
+      - pipeline/report.py
+      - src/diffusivegrain/reporting
+      - src/diffusivegrain/utils
+      - src/diffusivegrain/config.py
+      - src/diffusivegrain/tracking.py
+      - raw/manifest.json
+      - reports/${size}/fig3_pre_experiments.png
+      - reports/${size}/pre_experiments.json
+      - reports/${size}/convert_report.json
+      - reports/${size}/fig_augmentation.png
+      - models/env
+      - models/robot
+    params:
+      - size
+      - capture.seed
+      - convert
+      - augment.seed
+      - train_env
+      - train_robot
+      - sizes.${size}.convert
+      - sizes.${size}.train_env
+      - sizes.${size}.train_robot
+    outs:
+      - reports/${size}/README.md:
+          cache: false
+      - reports/${size}/fig13_env_predictions.png:
+          cache: false
+      - reports/${size}/fig14_robot_predictions.png:
+          cache: false
+    metrics:
+      - reports/${size}/summary.json:
+          cache: false

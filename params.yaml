@@ -123,14 +123,12 @@ capture:
       trials: 30
       steps: 10
 
-preexperiments:
-  figure: reports/fig3_pre_experiments.png
-  metrics: reports/pre_experiments.json
+preexperiments:     # writes reports/<size>/fig3_pre_experiments.png and pre_experiments.json
+  analysis_px: 400
 
 convert:            # raw trials -> processed/*.h5 (docs/hdf5_layout.md)
   out_dir: processed
   datasets: [manipulator, robot, experiment]
-  report: processed/convert_report.json
   resolution: 96                     # output images (paper: 400x400)
   vision_px: 200                     # grid on which poses are read, independent of resolution
   pairs: action                      # action (before/after each action) | consecutive (every frame pair)
@@ -145,7 +143,6 @@ convert:            # raw trials -> processed/*.h5 (docs/hdf5_layout.md)
 augment:            # paper Sec. 4.2: obstacles stamped into the robot data, labels kept
   source: processed/robot.h5
   out: processed/robot_augmented.h5
-  figure: reports/fig_augmentation.png
   seed: 0
   n_min: 1
   n_max: 5

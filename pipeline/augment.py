@@ -9,6 +9,8 @@ from diffusivegrain.config import load_params
 from diffusivegrain.datasets.augment import AugmentConfig, augment_file
 from diffusivegrain.datasets.figures import augmentation_figure
 from diffusivegrain.tracking import stage_run
+from diffusivegrain.utils import require_inputs
+from diffusivegrain.utils.repo import reports_dir
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -20,10 +22,8 @@ def main(argv: list[str] | None = None) -> int:
     p = dict(params["augment"])
     cfg = AugmentConfig.from_params(p)
     src, out = Path(p.get("source", "processed/robot.h5")), Path(p.get("out", "processed/robot_augmented.h5"))
-    fig = Path(p.get("figure", "reports/fig_augmentation.png"))
-    if not src.exists():
-        print(f"augment: error: {src} not found (run the convert stage first)", file=sys.stderr)
-        return 2
+    fig = reports_dir(params) / "fig_augmentation.png"
+    require_inputs("augment", {src: "convert"})
 
     def run(mlf):
         s = augment_file(src, out, cfg)

@@ -4,13 +4,16 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 from pathlib import Path
 
 from diffusivegrain.config import load_params
 from diffusivegrain.datasets import ConvertConfig, ConvertError, convert_dataset
 from diffusivegrain.datasets.figures import samples_figure
 from diffusivegrain.tracking import stage_run
+from diffusivegrain.utils import require_inputs
 from diffusivegrain.utils.atomic import write_json_atomic
+from diffusivegrain.utils.repo import reports_dir
 from diffusivegrain.vision.evaluate import goals_met
 
 
@@ -27,7 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     cfg = ConvertConfig.from_params(p)
     raw = Path(p.get("raw_dir") or params["capture"]["raw_dir"])
     out = Path(p.get("out_dir", "processed"))
-    report_path = Path(p.get("report", out / "convert_report.json"))
+    report_path = reports_dir(params) / "convert_report.json"
+    require_inputs("convert", {raw / "manifest.json": "capture"})
     report = {"size": params["size"], "datasets": {}}
 
     def run(mlf):
@@ -46,9 +50,9 @@ def main(argv: list[str] | None = None) -> int:
                                  **{f"{name}.split.{k}": v for k, v in r.split_samples.items()},
                                  **{f"{name}.pose.{k}": float(v) for k, v in s["pose_errors"].items()
                                     if v == v}})
-                fig = samples_figure(out / f"{name}.h5", out / f".{name}_samples.png")
-                mlf.log_artifact(str(fig), artifact_path="samples")
-                fig.unlink(missing_ok=True)
+                with tempfile.TemporaryDirectory() as tmp:
+                    fig = samples_figure(out / f"{name}.h5", Path(tmp) / f"{name}_samples.png")
+                    mlf.log_artifact(str(fig), artifact_path="samples")
         write_json_atomic(report_path, report)
         if mlf is not None:
             mlf.log_artifact(str(report_path))

@@ -8,8 +8,11 @@ from pathlib import Path
 from diffusivegrain.analysis.preexperiments import figure, robot_state_changes, spacing_displacements, spacing_table
 from diffusivegrain.config import load_params
 from diffusivegrain.raw import load_manifest
+from diffusivegrain.reporting import paper_reference
 from diffusivegrain.tracking import stage_run
+from diffusivegrain.utils import require_inputs
 from diffusivegrain.utils.atomic import write_json_atomic
+from diffusivegrain.utils.repo import reports_dir
 from diffusivegrain.vision import TankGrid
 
 
@@ -20,6 +23,8 @@ def main(argv: list[str] | None = None) -> int:
     params = load_params(args.params)
     cfg = params["preexperiments"]
     raw = Path(params["capture"]["raw_dir"])
+    require_inputs("preexperiments", {raw / "manifest.json": "capture"})
+    fig_path, metrics_path = reports_dir(params) / "fig3_pre_experiments.png", reports_dir(params) / "pre_experiments.json"
     manifest = load_manifest(raw)
     grid = TankGrid(int(cfg.get("analysis_px", 400)))
     simulated = manifest["rig"]["type"] == "sim"
@@ -27,17 +32,18 @@ def main(argv: list[str] | None = None) -> int:
         spacing = spacing_table(spacing_displacements(raw, grid, manifest["protocols"].get("pre_spacing")))
         robot = robot_state_changes(raw, grid, manifest["protocols"].get("pre_robot"))
         out = {"data": "simulated" if simulated else "real", "spacing": spacing, "robot": robot,
-               "paper": {"fore_aft_ratio": {"0": 0.42, "2": 0.67}}}
-        write_json_atomic(cfg["metrics"], out)
-        figure(spacing, robot, Path(cfg["figure"]), simulated=simulated)
+               "paper": {"fore_aft_ratio": {str(g): r for g, r in
+                                            paper_reference()["fig3"]["fore_aft_ratio"]["by_gap_cm"].items()}}}
+        write_json_atomic(metrics_path, out)
+        figure(spacing, robot, fig_path, simulated=simulated)
         for direction, rows in spacing["directions"].items():
             for gap, row in rows.items():
                 mlf.log_metric(f"ratio.{direction}.{gap}cm", row["ratio"])
         for action, row in robot.items():
             mlf.log_metrics({f"robot.{action}.fore_aft_mm": row["fore_aft_mm"],
                              f"robot.{action}.dphi_deg": row["dphi_deg"]})
-        mlf.log_artifact(cfg["figure"])
-        mlf.log_artifact(cfg["metrics"])
+        mlf.log_artifact(str(fig_path))
+        mlf.log_artifact(str(metrics_path))
     for direction, rows in spacing["directions"].items():
         print(direction, " ".join(f"{g}cm:{r['ratio']:.2f}" for g, r in rows.items()))
     return 0

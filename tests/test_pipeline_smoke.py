@@ -29,15 +29,21 @@ def test_dvc_repro_smoke(tmp_path):
         subprocess.run(cmd, cwd=repo, env=env, check=True)
     p = subprocess.run(["dvc", "repro"], cwd=repo, env=env, capture_output=True, text=True, timeout=1200)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
-    for out in ("raw/manifest.json", "reports/fig3_pre_experiments.png", "reports/pre_experiments.json",
+    for out in ("raw/manifest.json", "reports/smoke/fig3_pre_experiments.png", "reports/smoke/pre_experiments.json",
+                "reports/smoke/convert_report.json", "reports/smoke/README.md", "reports/smoke/summary.json",
                 "processed/manipulator.h5", "processed/robot_augmented.h5", "models/env/model.pt",
                 "models/robot/model.pt"):
         assert (repo / out).exists(), out
+    assert not (repo / "reports/default").exists() or (ROOT / "reports/default").exists()
     import mlflow
 
     mlflow.set_tracking_uri(f"sqlite:///{repo / 'mlflow.db'}")
     runs = mlflow.search_runs(experiment_names=["diffusivegrain"])
-    assert set(runs["tags.dvc.stage"]) == {"capture", "preexperiments", "convert", "augment", "train_env", "train_robot"}
+    stages = runs[runs["tags.kind"] == "stage"]
+    assert set(stages["tags.dvc.stage"]) == set(yaml.safe_load((repo / "dvc.yaml").read_text())["stages"])
     assert set(runs["tags.size"]) == {"smoke"}
+    parent = runs[runs["tags.kind"] == "pipeline"]
+    assert len(parent) == 1 and parent.iloc[0]["status"] == "FINISHED"  # one dvc repro, one unit
+    assert set(stages["tags.mlflow.parentRunId"]) == {parent.iloc[0]["run_id"]}
     again = subprocess.run(["dvc", "status"], cwd=repo, env=env, capture_output=True, text=True)
     assert "up to date" in again.stdout

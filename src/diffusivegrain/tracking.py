@@ -1,11 +1,17 @@
 """MLflow tracking: one run per pipeline stage in a SQLite store at the repo root.
 
 The store path comes from the git top level, never the cwd, so ``dvc exp run --temp`` runs land in
-the same database. Every run is tagged with the DVC stage, the git SHA and the size.
+the same database; artifacts go to ``mlartifacts/`` beside it. Every run is tagged with the DVC
+stage, the git SHA, the size and ``pipeline_run``, and is a child of that pipeline run's parent run,
+so one ``dvc repro`` shows as one unit in the UI.
 """
 from __future__ import annotations
 
 import os
+import shutil
+import socket
+import tempfile
+import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
@@ -13,6 +19,7 @@ from typing import Any, Iterator
 from .utils.repo import git_sha, repo_root
 
 EXPERIMENT = "diffusivegrain"
+PIPELINE_RUN_ENV = "DIFFUSIVEGRAIN_PIPELINE_RUN"
 
 
 def tracking_uri() -> str:
@@ -35,9 +42,47 @@ def _flatten(d: dict, prefix: str = "") -> dict[str, Any]:
     return out
 
 
-@contextmanager
-def stage_run(stage: str, size: str, params: dict | None = None, tags: dict | None = None) -> Iterator[Any]:
-    """Open an MLflow run for one stage and yield the ``mlflow`` module for logging."""
+def _proc_start(pid: int) -> tuple[int, float] | None:
+    """(parent pid, start time in s since the epoch) of a Linux process, from /proc."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        fields = stat[stat.rindex(")") + 2 :].split()
+        btime = next(int(line.split()[1]) for line in Path("/proc/stat").read_text().splitlines()
+                     if line.startswith("btime "))
+        return int(fields[1]), btime + int(fields[19]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, StopIteration):
+        return None
+
+
+def _is_dvc(pid: int) -> bool:
+    try:
+        argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return False
+    return any(Path(a.decode(errors="replace")).name == "dvc" for a in argv[:3])
+
+
+def pipeline_run_id() -> str:
+    """The id shared by every stage of one pipeline invocation.
+
+    ``$DIFFUSIVEGRAIN_PIPELINE_RUN`` if set; else the ``dvc`` process this stage runs under (its
+    start time and pid, so two ``dvc repro`` calls are two units); else this process alone.
+    """
+    env = os.environ.get(PIPELINE_RUN_ENV)
+    if env:
+        return env
+    pid = os.getpid()
+    while pid > 1:
+        info = _proc_start(pid)
+        if info is None:
+            break
+        if _is_dvc(pid):
+            return f"dvc-{time.strftime('%Y%m%dT%H%M%S', time.gmtime(info[1]))}-{socket.gethostname()}-{pid}"
+        pid = info[0]
+    return f"standalone-{time.strftime('%Y%m%dT%H%M%S', time.gmtime())}-{socket.gethostname()}-{os.getpid()}"
+
+
+def _setup() -> Any:
     os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
     import mlflow
 
@@ -45,10 +90,45 @@ def stage_run(stage: str, size: str, params: dict | None = None, tags: dict | No
     if mlflow.get_experiment_by_name(EXPERIMENT) is None:
         mlflow.create_experiment(EXPERIMENT, artifact_location=artifact_root().as_uri())
     mlflow.set_experiment(EXPERIMENT)
+    return mlflow
+
+
+def parent_run(mlflow: Any, run_id: str, size: str) -> str:
+    """The parent run of pipeline run ``run_id`` (created by its first stage); returns its MLflow id."""
+    client = mlflow.MlflowClient()
+    exp = mlflow.get_experiment_by_name(EXPERIMENT)
+    found = client.search_runs([exp.experiment_id], f"tags.pipeline_run = '{run_id}' and tags.kind = 'pipeline'",
+                               max_results=1)
+    if found:
+        return found[0].info.run_id
+    run = client.create_run(exp.experiment_id, run_name=f"pipeline-{size}-{run_id}",
+                            tags={"kind": "pipeline", "pipeline_run": run_id, "size": size, "git.sha": git_sha()})
+    return run.info.run_id
+
+
+def finish_pipeline_run(run_id: str | None = None) -> None:
+    """Mark the pipeline's parent run finished (the last stage, ``report``, calls this)."""
+    mlflow = _setup()
+    run_id = run_id or pipeline_run_id()
+    client = mlflow.MlflowClient()
+    exp = mlflow.get_experiment_by_name(EXPERIMENT)
+    for r in client.search_runs([exp.experiment_id], f"tags.pipeline_run = '{run_id}' and tags.kind = 'pipeline'"):
+        client.set_terminated(r.info.run_id, "FINISHED")
+
+
+@contextmanager
+def stage_run(stage: str, size: str, params: dict | None = None, tags: dict | None = None) -> Iterator[Any]:
+    """Open an MLflow run for one stage and yield the ``mlflow`` module for logging."""
+    mlflow = _setup()
+    run_id = pipeline_run_id()
+    parent = parent_run(mlflow, run_id, size)
     all_tags = {
         "dvc.stage": stage,
         "git.sha": git_sha(),
         "size": size,
+        "pipeline_run": run_id,
+        "kind": "stage",
+        "mlflow.parentRunId": parent,
         "dvc.exp_name": os.environ.get("DVC_EXP_NAME", ""),
         **(tags or {}),
     }
@@ -59,3 +139,34 @@ def stage_run(stage: str, size: str, params: dict | None = None, tags: dict | No
             for i in range(0, len(items), 100):
                 mlflow.log_params(dict(items[i : i + 100]))
         yield mlflow
+
+
+def log_artifact_as(mlflow: Any, path: str | os.PathLike, name: str, artifact_path: str | None = None) -> None:
+    """Log ``path`` under the artifact name ``name`` (a temp or hidden file keeps its real name in MLflow)."""
+    with tempfile.TemporaryDirectory() as d:
+        dst = Path(d) / name
+        shutil.copyfile(path, dst)
+        mlflow.log_artifact(str(dst), artifact_path=artifact_path)
+
+
+def log_predictor(mlflow: Any, predictor: Any, state_mm: Any, action: Any, name: str) -> Any:
+    """Log a predictor as an MLflow PyTorch model, with signature and input example.
+
+    The logged module takes one float32 tensor (B, 4, H, W): channel 0 the height map I_t in mm,
+    channels 1-3 the action image A_t in [-1, 1]; it returns I_{t+1} in mm (B, 1, H, W), as
+    ``Predictor.predict`` does. ``state_mm`` (B,1,H,W) and ``action`` (B,3,H,W) are the example.
+    """
+    import torch
+    from mlflow.models import infer_signature
+
+    from .utils.logged_model import PredictorModule
+
+    module = PredictorModule(predictor).eval()
+    example = torch.cat([torch.as_tensor(state_mm, dtype=torch.float32),
+                         torch.as_tensor(action, dtype=torch.float32)], dim=1)
+    with torch.no_grad():
+        out = module(example)
+    signature = infer_signature(example.numpy(), out.numpy())
+    return mlflow.pytorch.log_model(module, name=name, signature=signature, input_example=example.numpy(),
+                                    pip_requirements=[f"torch=={torch.__version__.split('+')[0]}"],
+                                    serialization_format="pickle")

@@ -1,0 +1,34 @@
+"""Stage report: reports/<size>/README.md (every table and figure, beside the paper's) + summary.json."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from diffusivegrain.config import load_params
+from diffusivegrain.reporting.page import status, write_report
+from diffusivegrain.tracking import finish_pipeline_run, stage_run
+from diffusivegrain.utils.repo import git_sha, reports_dir
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--no-track", action="store_true", help="no MLflow run")
+    args = ap.parse_args(argv)
+    params = load_params(args.params)
+    reports = reports_dir(params)
+    summary = write_report(params, reports, Path(params["capture"]["raw_dir"]), git_sha())
+    missing = [f"{o.name} ({o.stage})" for o, ok in status(reports) if not ok]
+    print(f"report: {reports / 'README.md'}; not produced: {', '.join(missing) or 'none'}")
+    if not args.no_track:
+        with stage_run("report", params["size"]) as mlf:
+            mlf.log_metrics({k: v for k, v in summary.items() if v is not None})
+            mlf.log_artifact(str(reports / "README.md"))
+            mlf.log_artifact(str(reports / "summary.json"))
+        finish_pipeline_run()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,104 @@
+"""The report page: every output listed, missing ones as "not produced", strict summary JSON."""
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from diffusivegrain.config import load_params
+from diffusivegrain.reporting import page
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _strict(text):
+    def bad(c):
+        raise ValueError(f"bare {c} in summary.json")
+    return json.loads(text, parse_constant=bad)
+
+
+@pytest.fixture
+def params():
+    return load_params(ROOT / "params.yaml")
+
+
+@pytest.fixture
+def ws(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "raw").mkdir()
+    (tmp_path / "raw" / "manifest.json").write_text(json.dumps({"rig": {"type": "sim"}, "protocols": {}}))
+    return tmp_path
+
+
+def test_nothing_produced_is_listed_not_crashed(ws, params):
+    s = page.write_report(params, Path("reports/x"), Path("raw"), "abc123")
+    text = (ws / "reports/x/README.md").read_text()
+    assert "size `" + params["size"] + "`, SIMULATED" in text.splitlines()[0]
+    assert "| " + params["size"] + " | abc123 | SIMULATED |" in text
+    for out in page.OUTPUTS:
+        assert f"`{out.name}` (run `dvc repro {out.stage}`)" in text
+    assert text.count("| not produced |") == len(page.OUTPUTS)
+    assert _strict((ws / "reports/x/summary.json").read_text()) == s == {h.key: None for h in page.HEADLINES}
+    assert "| DiffusiveGRAIN without EAA | 2.8 | 0.84 | 1.17 | 0.32 |" in text  # the paper's Table 3 beside
+
+
+def test_produced_outputs_are_embedded_and_headlines_read(ws, params):
+    rep = ws / "reports/x"
+    rep.mkdir(parents=True)
+    (rep / "table3.md").write_text("| method | obstacle_cm |\n|---|---|\n| DiffusiveGRAIN | 9.99 |\n")
+    (rep / "table3.csv").write_text("method,obstacle_cm,robot_cm\nGRAIN,3.5,1.5\nDiffusiveGRAIN,2.25,nan\n")
+    (rep / "filmstrips").mkdir()
+    (rep / "filmstrips/manipulation_DiffusiveGRAIN.png").write_bytes(b"png")
+    (rep / "filmstrips/locomotion_GRAIN.png").write_bytes(b"png")
+    (ws / "models/env").mkdir(parents=True)
+    (ws / "models/env/samples.png").write_bytes(b"f_e figure")
+    (ws / "models/env/metrics.json").write_text('{"val_obstacle_err_cm": 1.5, "val_obstacle_err_cm_nochange": NaN}')
+    s = page.write_report(params, rep, Path("raw"), "abc123")
+    text = (rep / "README.md").read_text()
+    assert "| DiffusiveGRAIN | 9.99 |" in text and "Also: [table3.csv](table3.csv)" in text
+    assert "![Trial filmstrips (Figs. 5, 12, 13)](filmstrips/locomotion_GRAIN.png)" in text
+    assert "![Trial filmstrips (Figs. 5, 12, 13)](filmstrips/manipulation_DiffusiveGRAIN.png)" in text
+    assert (rep / "fig13_env_predictions.png").read_bytes() == b"f_e figure"
+    assert "*not produced*: `fig14_robot_predictions.png` (run `dvc repro train_robot`)" in text
+    assert s["t3_obst_cm"] == 2.25 and s["fe_obst_cm"] == 1.5
+    assert s["t3_robot_cm"] is None and s["fe_nochange_cm"] is None  # nan -> null
+    assert _strict((rep / "summary.json").read_text()) == s
+
+
+def test_real_data_source_and_unknown(ws, params):
+    (ws / "raw/manifest.json").write_text(json.dumps({"rig": {"type": "real"}}))
+    assert page.data_source(Path("raw")) == "REAL"
+    assert page.data_source(Path("nowhere")).startswith("unknown (nowhere/manifest.json not produced")
+
+
+def test_tables_4_and_5_come_from_the_params_used(params):
+    params["train_env"]["unet"]["base_channels"] = 12
+    params["train_robot"]["train"]["lr"] = 0.25
+    env = {r[0]: r[1:] for r in page.hyperparameter_rows(params, "env")}
+    robot = {r[0]: r[1:] for r in page.hyperparameter_rows(params, "robot")}
+    assert env["base_channels"] == (64, 12)
+    assert env["diffusion_steps"] == (150, params["train_env"]["diffusion"]["num_train_timesteps"])
+    assert robot["lr"] == (1.0e-4, 0.25)
+    assert env["resolution"] == (400, params["convert"]["resolution"])
+    assert "time_emb_dim" in env and "time_emb_dim" not in robot
+
+
+def test_a_new_output_is_one_entry(ws, params, monkeypatch):
+    monkeypatch.setattr(page, "OUTPUTS", page.OUTPUTS + [page.Output("fig99.png", "Fig. 99", "extra", "figure")])
+    page.write_report(params, Path("reports/x"), Path("raw"), "abc")
+    assert "*not produced*: `fig99.png` (run `dvc repro extra`)" in (ws / "reports/x/README.md").read_text()
+
+
+def test_report_stage_depends_on_every_output_of_an_existing_stage():
+    stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+    deps = set(stages["report"]["deps"])
+    outs = {next(iter(o)) if isinstance(o, dict) else o for s in stages.values() for o in s.get("outs", [])}
+    for out in page.OUTPUTS:
+        if out.stage not in stages or out.stage == "report":
+            continue
+        name = str(Path(out.name).parent) if "*" in out.name else out.name  # a glob: its folder
+        want = str(Path(out.source).parent) if out.source else f"reports/${{size}}/{name}"
+        assert want in deps, f"report stage: add {want} (from {out.stage}) to its deps"
+    for out in page.OUTPUTS:
+        if out.source:
+            assert f"reports/${{size}}/{out.name}" in outs, out.name

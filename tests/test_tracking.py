@@ -1,0 +1,77 @@
+"""MLflow tracking: a shared pipeline run, a parent run, predictors logged as MLflow models."""
+import os
+
+import numpy as np
+import pytest
+import torch
+
+from diffusivegrain import tracking
+from diffusivegrain.predictors import Normalizer, RobotPredictor, RobotPredictorConfig, UNetConfig
+
+
+@pytest.fixture
+def store(tmp_path, monkeypatch):
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+    monkeypatch.setenv("DIFFUSIVEGRAIN_ROOT", str(tmp_path))
+    tracking.repo_root.cache_clear()
+    yield tmp_path
+    tracking.repo_root.cache_clear()
+
+
+def test_stages_of_one_pipeline_run_share_a_parent(store, monkeypatch):
+    monkeypatch.setenv(tracking.PIPELINE_RUN_ENV, "run-A")
+    with tracking.stage_run("capture", "smoke"):
+        pass
+    with tracking.stage_run("convert", "smoke"):
+        pass
+    monkeypatch.setenv(tracking.PIPELINE_RUN_ENV, "run-B")
+    with tracking.stage_run("capture", "smoke"):
+        pass
+    tracking.finish_pipeline_run("run-A")
+    import mlflow
+
+    runs = mlflow.search_runs(experiment_names=[tracking.EXPERIMENT])
+    parents = runs[runs["tags.kind"] == "pipeline"]
+    stages = runs[runs["tags.kind"] == "stage"]
+    assert sorted(parents["tags.pipeline_run"]) == ["run-A", "run-B"]
+    a = parents[parents["tags.pipeline_run"] == "run-A"].iloc[0]
+    assert a["status"] == "FINISHED"
+    a_children = stages[stages["tags.mlflow.parentRunId"] == a["run_id"]]
+    assert sorted(a_children["tags.dvc.stage"]) == ["capture", "convert"]
+    assert set(a_children["tags.pipeline_run"]) == {"run-A"}
+
+
+def test_pipeline_run_id_is_the_same_in_one_process_tree(monkeypatch):
+    monkeypatch.delenv(tracking.PIPELINE_RUN_ENV, raising=False)
+    assert tracking.pipeline_run_id() == tracking.pipeline_run_id()
+
+
+def test_artifact_keeps_its_real_name(store, monkeypatch):
+    monkeypatch.setenv(tracking.PIPELINE_RUN_ENV, "run-C")
+    hidden = store / ".robot_samples.png.x1y2.tmp"
+    hidden.write_bytes(b"png")
+    with tracking.stage_run("convert", "smoke") as mlf:
+        tracking.log_artifact_as(mlf, hidden, "robot_samples.png", "samples")
+        run_id = mlf.active_run().info.run_id
+    names = [f.path for f in mlf.MlflowClient().list_artifacts(run_id, "samples")]
+    assert names == ["samples/robot_samples.png"]
+
+
+def test_predictor_logged_as_model_with_signature(store, monkeypatch):
+    monkeypatch.setenv(tracking.PIPELINE_RUN_ENV, "run-D")
+    torch.manual_seed(0)
+    norm = Normalizer((-40.0, 120.0), (-120.0, 120.0))
+    predictor = RobotPredictor(RobotPredictorConfig(UNetConfig(4, 1, 4, [1, 2], 1, 0.0, None)), norm)
+    state = torch.rand(1, 1, 16, 16) * 20.0
+    action = torch.rand(1, 3, 16, 16) * 2 - 1
+    with tracking.stage_run("train_robot", "smoke") as mlf:
+        info = tracking.log_predictor(mlf, predictor, state, action, "f_r")
+    assert info.signature.inputs.to_dict()[0]["tensor-spec"]["shape"] == (-1, 4, 16, 16)
+    assert info.signature.outputs.to_dict()[0]["tensor-spec"]["shape"] == (-1, 1, 16, 16)
+    import mlflow.pytorch
+
+    loaded = mlflow.pytorch.load_model(info.model_uri)
+    x = torch.cat([state, action], 1)
+    np.testing.assert_allclose(loaded(x).numpy(), predictor.predict(state, action).numpy(), rtol=1e-5, atol=1e-5)
+    with pytest.raises(ValueError, match=r"\(B, 4, H, W\)"):
+        loaded(state)
