@@ -1,6 +1,6 @@
 stages:
   capture:
-    cmd: python pipeline/capture.py --no-progress
+    cmd: python pipeline/capture.py
     deps:
       - pipeline/capture.py
       - src/diffusivegrain/sim

@@ -1,0 +1,107 @@
+"""The diffusivegrain console script: every subcommand reaches its backend; errors are one clear line."""
+import json
+import shutil
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from diffusivegrain import cli
+from diffusivegrain.predictors import Normalizer, RobotPredictor, RobotPredictorConfig, UNetConfig, save_checkpoint
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_console_script_is_declared_and_lists_commands():
+    assert 'diffusivegrain = "diffusivegrain.cli:main"' in (ROOT / "pyproject.toml").read_text()
+    p = subprocess.run([sys.executable, "-m", "diffusivegrain.cli", "--help"], capture_output=True, text=True)
+    assert p.returncode == 0
+    for command in ("check", "capture", "predict", "deploy", "report"):
+        assert f"  {command} " in p.stdout
+
+
+def test_unknown_command_lists_the_valid_ones(capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main(["bogus"])
+    assert e.value.code == 2
+    assert "(choose from 'check', 'capture', 'predict', 'deploy', 'report')" in capsys.readouterr().err
+
+
+def test_check_runs_the_rig_health_table_against_emulators(capsys):
+    assert cli.main(["check", "--emulate"]) == 0
+    out = capsys.readouterr().out
+    assert "gantry" in out and "[VER:1.1h" in out and "all devices OK" in out
+
+
+def test_deploy_dispatches_to_its_module(monkeypatch):
+    seen = []
+    monkeypatch.setitem(sys.modules, "diffusivegrain.deploy",
+                        types.SimpleNamespace(main=lambda argv: seen.append(argv) or 0))
+    assert cli.main(["deploy", "--task", "manipulation"]) == 0
+    assert seen == [["--task", "manipulation"]]
+
+
+def test_deploy_without_its_module_fails_clearly(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "diffusivegrain.deploy", None)  # not importable
+    assert cli.main(["deploy"]) == 2
+    assert capsys.readouterr().err.strip() == ("diffusivegrain deploy: error: module diffusivegrain.deploy is "
+                                               "not installed in this checkout (its stage is not built yet)")
+
+
+def test_report_runs_the_report_stage(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
+    assert cli.main(["report", "--no-track"]) == 0
+    size = next(p.name for p in (tmp_path / "reports").iterdir())
+    text = (tmp_path / "reports" / size / "README.md").read_text()
+    assert "unknown (raw/manifest.json not produced)" in text  # nothing captured: shown, not crashed
+    assert json.loads((tmp_path / "reports" / size / "summary.json").read_text())["fr_pos_cm"] is None
+
+
+def test_a_stage_without_its_input_fails_in_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
+    assert cli._run_script("preexperiments", []) == 1
+    assert capsys.readouterr().err.strip() == ("preexperiments: error: raw/manifest.json not found "
+                                               "(run `dvc repro capture` first)")
+    assert not (tmp_path / "mlflow.db").exists()
+
+
+@pytest.fixture
+def robot_model(tmp_path):
+    torch.manual_seed(0)
+    norm = Normalizer((-40.0, 120.0), (-120.0, 120.0))
+    predictor = RobotPredictor(RobotPredictorConfig(UNetConfig(4, 1, 4, [1, 2], 1, 0.0, None)), norm)
+    return save_checkpoint(tmp_path / "model.pt", predictor, "dataset-md5", 1)
+
+
+def test_predict_writes_next_height_poses_and_figure(tmp_path, robot_model, capsys):
+    height = np.zeros((32, 32), np.float32)
+    np.save(tmp_path / "state.npy", height)
+    out = tmp_path / "out" / "pred"
+    assert cli.main(["predict", "--model", str(robot_model), "--height", str(tmp_path / "state.npy"),
+                     "--action", "AF", "--pose", "300,300,1.5708", "--out", str(out)]) == 0
+    nxt = np.load(out.with_suffix(".npy"))
+    assert nxt.shape == (32, 32) and nxt.dtype == np.float32 and np.isfinite(nxt).all()
+    poses = json.loads(out.with_suffix(".json").read_text())
+    assert poses["mm_per_px"] == 600.0 / 32 and set(poses) == {"model", "mm_per_px", "robot", "obstacles"}
+    assert out.with_suffix(".png").read_bytes()[:4] == b"\x89PNG"
+    assert "predict: " in capsys.readouterr().out
+
+
+def test_predict_refuses_bad_input_naming_it(tmp_path, robot_model, capsys):
+    np.save(tmp_path / "state.npy", np.zeros((32, 32), np.float32))
+    assert cli.main(["predict", "--model", str(robot_model), "--height", str(tmp_path / "state.npy"),
+                     "--action", "JUMP", "--pose", "1,2,3"]) == 2
+    assert "--action must be one of LFE, RFE, LP, RP, FP, AF, both, left, right, got 'JUMP'" in capsys.readouterr().err
+    np.save(tmp_path / "cube.npy", np.zeros((2, 32, 32), np.float32))
+    assert cli.main(["predict", "--model", str(robot_model), "--height", str(tmp_path / "cube.npy"),
+                     "--action", "AF", "--pose", "1,2,3"]) == 2
+    assert f"{tmp_path / 'cube.npy'}: expected an (H, W) height map, got (2, 32, 32)" in capsys.readouterr().err
+    assert cli.main(["predict", "--model", str(robot_model), "--height", str(tmp_path / "state.npy"),
+                     "--action", "AF"]) == 2
+    assert "no robot seen in the height map; give --pose" in capsys.readouterr().err
