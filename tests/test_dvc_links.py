@@ -55,6 +55,7 @@ def test_project_config_links_the_cache():
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(600)
 def test_resuming_outside_dvc_never_writes_into_the_cache(tmp_path):
     repo = tmp_path / "repo"
     repo.mkdir()

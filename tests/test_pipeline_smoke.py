@@ -8,6 +8,7 @@ from smoke_clone import ROOT, smoke_clone, smoke_env
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1300)
 def test_dvc_repro_smoke(tmp_path):
     repo = smoke_clone(tmp_path / "repo")
     env = smoke_env(repo)

@@ -38,14 +38,19 @@ def differences(a: Path, b: Path) -> list[str]:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1500)
 @pytest.mark.xfail(strict=True, reason="known: raw/*/trial.json keeps wall-clock timestamps (so raw and every "
                    "hash downstream differ); models/*/metrics.json keeps timings (train_samples_per_s, val_metrics_s)")
 def test_two_clones_give_identical_output_hashes(tmp_path):
     repos = [smoke_clone(tmp_path / name) for name in ("a", "b")]
     procs = [subprocess.Popen(["dvc", "repro"], cwd=r, env=smoke_env(r), stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True) for r in repos]
-    for r, p in zip(repos, procs):
-        log = p.communicate(timeout=1200)[0]
+    try:
+        logs = [p.communicate(timeout=1400)[0] for p in procs]
+    finally:
+        for p in procs:
+            p.kill()
+    for r, p, log in zip(repos, procs, logs):
         assert p.returncode == 0, f"{r}: dvc repro failed\n{log[-3000:]}"
     assert set(output_hashes(repos[0])) >= {"raw", "processed/manipulator.h5", "models/env", "models/robot"}
     assert differences(*repos) == []
