@@ -52,7 +52,7 @@ def test_produced_outputs_are_embedded_and_headlines_read(ws, params):
     (rep / "filmstrips/locomotion_GRAIN.png").write_bytes(b"png")
     (ws / "models/env").mkdir(parents=True)
     (ws / "models/env/samples.png").write_bytes(b"f_e figure")
-    (ws / "models/env/metrics.json").write_text('{"val_obstacle_err_cm": 1.5, "val_obstacle_err_cm_nochange": NaN}')
+    (ws / "models/env/metrics.json").write_text('{"val_obstacle_err_cm": NaN}')
     s = page.write_report(params, rep, Path("raw"), "abc123")
     text = (rep / "README.md").read_text()
     assert "| DiffusiveGRAIN | 9.99 |" in text and "Also: [table3.csv](table3.csv)" in text
@@ -60,8 +60,8 @@ def test_produced_outputs_are_embedded_and_headlines_read(ws, params):
     assert "![Trial filmstrips (Figs. 5, 12, 13)](filmstrips/manipulation_DiffusiveGRAIN.png)" in text
     assert (rep / "fig13_env_predictions.png").read_bytes() == b"f_e figure"
     assert "*not produced*: `fig14_robot_predictions.png` (run `dvc repro train_robot`)" in text
-    assert s["t3_obst_cm"] == 2.25 and s["fe_obst_cm"] == 1.5
-    assert s["t3_robot_cm"] is None and s["fe_nochange_cm"] is None  # nan -> null
+    assert s["t3_obst_cm"] == 2.25
+    assert s["t3_robot_cm"] is None and s["fe_obst_cm"] is None  # nan -> null
     assert _strict((rep / "summary.json").read_text()) == s
 
 
@@ -102,3 +102,21 @@ def test_report_stage_depends_on_every_output_of_an_existing_stage():
     for out in page.OUTPUTS:
         if out.source:
             assert f"reports/${{size}}/{out.name}" in outs, out.name
+
+
+def test_dvc_metrics_show_fits_120_columns(tmp_path):
+    import subprocess
+    import sys
+
+    env = {"PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin", "DVC_NO_ANALYTICS": "1", "HOME": str(tmp_path)}
+    for cmd in (["git", "init", "-q"], ["dvc", "init", "-q"]):
+        subprocess.run(cmd, cwd=tmp_path, env=env, check=True)
+    wide = {h.key: -12.3456 for h in page.HEADLINES}  # the widest value a rounded headline takes
+    for size in ("default", "smoke"):
+        (tmp_path / "reports" / size).mkdir(parents=True)
+        (tmp_path / "reports" / size / "summary.json").write_text(json.dumps(wide))
+    p = subprocess.run(["dvc", "metrics", "show", "reports/default/summary.json", "reports/smoke/summary.json"],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, check=True)
+    lines = p.stdout.rstrip("\n").splitlines()
+    assert len(lines) == 3 and "t3_obst_cm" in lines[0]
+    assert max(len(line.rstrip()) for line in lines) <= 120, p.stdout

@@ -61,14 +61,14 @@ class Headline:
     where: tuple[tuple[str, str], ...] = ()
 
 
+# at most six short keys, so `dvc metrics show` of two size folders fits 120 columns (tested)
 HEADLINES: list[Headline] = [
     Headline("t1_success", "{reports}/table1.csv", "success", (("task", "loco_manipulation"), ("method", "DiffusiveGRAIN"))),
     Headline("t3_obst_cm", "{reports}/table3.csv", "obstacle_cm", (("method", "DiffusiveGRAIN"),)),
     Headline("t3_robot_cm", "{reports}/table3.csv", "robot_cm", (("method", "DiffusiveGRAIN"),)),
     Headline("fe_obst_cm", "models/env/metrics.json", "val_obstacle_err_cm"),
-    Headline("fe_nochange_cm", "models/env/metrics.json", "val_obstacle_err_cm_nochange"),
     Headline("fr_pos_cm", "models/robot/metrics.json", "val_robot_pos_err_cm"),
-    Headline("fig3_ratio_0cm", "{reports}/pre_experiments.json", "spacing.directions.fore_aft.0.ratio"),
+    Headline("fig3_ratio", "{reports}/pre_experiments.json", "spacing.directions.fore_aft.0.ratio"),
 ]
 
 MISSING = "not produced"
