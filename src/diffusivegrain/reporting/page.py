@@ -204,9 +204,13 @@ def collect(reports: Path) -> None:
                 shutil.copyfile(out.source, tmp)
 
 
+def produced(out: Output, reports: Path) -> list[Path]:
+    """The files of ``out`` in ``reports`` (none: not produced)."""
+    return sorted(p for p in reports.glob(out.name) if p.is_file())
+
+
 def _section(out: Output, reports: Path) -> str:
-    files = sorted(reports.glob(out.name)) if any(c in out.name for c in "*?[") else \
-        [reports / out.name] if (reports / out.name).is_file() else []
+    files = produced(out, reports)
     lines = [f"### {out.title}", ""]
     if not files:
         lines.append(f"*{MISSING}*: `{out.name}` (run `dvc repro {out.stage}`)")
@@ -228,7 +232,7 @@ def _section(out: Output, reports: Path) -> str:
 
 def status(reports: Path) -> list[tuple[Output, bool]]:
     """Each output and whether it was produced."""
-    return [(o, bool(list(reports.glob(o.name)))) for o in OUTPUTS]
+    return [(o, bool(produced(o, reports))) for o in OUTPUTS]
 
 
 def render(params: dict, reports: Path, raw_dir: Path, git_sha: str) -> str:
@@ -240,10 +244,9 @@ def render(params: dict, reports: Path, raw_dir: Path, git_sha: str) -> str:
     if source == "SIMULATED":
         head += ["**SIMULATED**: every number of ours below comes from the simulated rig; the paper's numbers "
                  "beside them come from the physical rig.", ""]
-    produced = status(reports)
     head += ["## Contents", "", _md_table(["output", "file", "stage", "status"],
                                           [[o.title, f"`{o.name}`", o.stage, "produced" if ok else MISSING]
-                                           for o, ok in produced]), ""]
+                                           for o, ok in status(reports)]), ""]
     body = ["## Tables", ""] + [_section(o, reports) + "\n" for o in OUTPUTS if o.kind == "table"]
     for n, kind, what in ((4, "env", "f_e, conditional DDPM U-Net"), (5, "robot", "f_r, U-Net")):
         body += [f"### Table {n}: {what} hyperparameters (params used at size `{params['size']}`)", "",
