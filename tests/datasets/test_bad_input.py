@@ -109,16 +109,17 @@ def test_pipeline_exit_code_and_report(raw_copy, tmp_path, monkeypatch):
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     _truncated(_trial(raw_copy))
+    monkeypatch.chdir(tmp_path)  # the report goes to reports/<size>/
     params = {
         "size": "smoke", "sizes": {"smoke": {}, "default": {}, "paper": {}},
         "capture": {"raw_dir": str(raw_copy)},
         "convert": {"out_dir": str(tmp_path / "p"), "resolution": 32, "workers": 1,
-                    "datasets": ["robot"], "report": str(tmp_path / "p" / "report.json")},
+                    "datasets": ["robot"]},
     }
     pf = tmp_path / "params.yaml"
     pf.write_text(yaml.safe_dump(params))
     assert mod.main(["--params", str(pf), "--no-track"]) == 2
     assert not (tmp_path / "p" / "robot.h5").exists()
     assert mod.main(["--params", str(pf), "--no-track", "--skip-bad"]) == 0
-    rep = json.loads((tmp_path / "p" / "report.json").read_text())
+    rep = json.loads((tmp_path / "reports" / "smoke" / "convert_report.json").read_text())
     assert len(rep["datasets"]["robot"]["skipped"]) == 1
