@@ -108,7 +108,7 @@ def test_run_stage_with_mlflow(tmp_path, monkeypatch, robot_ds):
     assert {"train_loss", "val_loss", "val_robot_pos_err_cm", "val_robot_pos_err_cm_meandisp"} <= set(final)
     import mlflow
 
-    runs = mlflow.search_runs(experiment_names=["diffusivegrain"])
+    runs = mlflow.search_runs(experiment_names=["diffusivegrain"], filter_string="tags.kind = 'stage'")
     assert len(runs) == 1 and runs["tags.dvc.stage"][0] == "train_robot"
     run_id = runs["run_id"][0]
     hist = mlflow.tracking.MlflowClient().get_metric_history(run_id, "val_loss")
