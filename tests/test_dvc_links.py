@@ -1,6 +1,6 @@
 """DVC's link cache: outputs that resume in place (raw/, checkpoints) never write through a link into the cache.
 
-The project's .dvc/config lets DVC hardlink outputs to the cache (one copy on disk). Every writer
+The project's .dvc/config makes DVC hardlink outputs to the cache (one copy on disk). Every writer
 replaces files by rename (a new inode), so resuming capture or training outside ``dvc repro`` leaves
 the cache intact; an in-place write would not, which the last check shows.
 """
@@ -51,7 +51,7 @@ def test_project_config_links_the_cache():
     cfg = configparser.ConfigParser()
     cfg.read(ROOT / ".dvc/config")
     types = [t.strip() for t in cfg['cache']["type"].split(",")]
-    assert "hardlink" in types and "symlink" not in types and types[-1] == "copy"
+    assert types == ["hardlink", "copy"]
 
 
 @pytest.mark.slow
@@ -67,7 +67,7 @@ def test_resuming_outside_dvc_never_writes_into_the_cache(tmp_path):
     (repo / "dvc.yaml").write_text(yaml.safe_dump({"stages": {"resume": {
         "cmd": f"{sys.executable} resume.py 0", "deps": ["resume.py"],
         "outs": [{"raw": {"persist": True}}, {"models": {"persist": True}}]}}}))
-    for cmd in (["git", "init", "-q"], ["dvc", "init", "-q"], ["dvc", "config", "cache.type", "hardlink"],
+    for cmd in (["git", "init", "-q"], ["dvc", "init", "-q"], ["cp", str(ROOT / ".dvc/config"), ".dvc/config"],
                 ["dvc", "repro", "-q"]):
         subprocess.run(cmd, cwd=repo, env=env, check=True, capture_output=True)
     linked = [repo / "raw/manifest.json", repo / "models/metrics.json", repo / "models/checkpoints/run/epoch_0001.pt"]
