@@ -31,5 +31,8 @@ def test_dvc_repro_smoke(tmp_path):
     parent = runs[runs["tags.kind"] == "pipeline"]
     assert len(parent) == 1 and parent.iloc[0]["status"] == "FINISHED"  # one dvc repro, one unit
     assert set(stages["tags.mlflow.parentRunId"]) == {parent.iloc[0]["run_id"]}
+    convert = stages[stages["tags.dvc.stage"] == "convert"].iloc[0]["run_id"]
+    samples = {a.path for a in mlflow.MlflowClient().list_artifacts(convert, "samples")}
+    assert samples == {f"samples/{d}_samples.png" for d in ("manipulator", "robot", "experiment")}  # real names
     again = subprocess.run(["dvc", "status"], cwd=repo, env=env, capture_output=True, text=True)
     assert "up to date" in again.stdout

@@ -1,5 +1,4 @@
 """MLflow tracking: a shared pipeline run, a parent run, predictors logged as MLflow models."""
-import os
 
 import numpy as np
 import pytest
@@ -44,17 +43,6 @@ def test_stages_of_one_pipeline_run_share_a_parent(store, monkeypatch):
 def test_pipeline_run_id_is_the_same_in_one_process_tree(monkeypatch):
     monkeypatch.delenv(tracking.PIPELINE_RUN_ENV, raising=False)
     assert tracking.pipeline_run_id() == tracking.pipeline_run_id()
-
-
-def test_artifact_keeps_its_real_name(store, monkeypatch):
-    monkeypatch.setenv(tracking.PIPELINE_RUN_ENV, "run-C")
-    hidden = store / ".robot_samples.png.x1y2.tmp"
-    hidden.write_bytes(b"png")
-    with tracking.stage_run("convert", "smoke") as mlf:
-        tracking.log_artifact_as(mlf, hidden, "robot_samples.png", "samples")
-        run_id = mlf.active_run().info.run_id
-    names = [f.path for f in mlf.MlflowClient().list_artifacts(run_id, "samples")]
-    assert names == ["samples/robot_samples.png"]
 
 
 def test_predictor_logged_as_model_with_signature(store, monkeypatch):

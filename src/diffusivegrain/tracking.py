@@ -8,9 +8,7 @@ so one ``dvc repro`` shows as one unit in the UI.
 from __future__ import annotations
 
 import os
-import shutil
 import socket
-import tempfile
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -139,14 +137,6 @@ def stage_run(stage: str, size: str, params: dict | None = None, tags: dict | No
             for i in range(0, len(items), 100):
                 mlflow.log_params(dict(items[i : i + 100]))
         yield mlflow
-
-
-def log_artifact_as(mlflow: Any, path: str | os.PathLike, name: str, artifact_path: str | None = None) -> None:
-    """Log ``path`` under the artifact name ``name`` (a temp or hidden file keeps its real name in MLflow)."""
-    with tempfile.TemporaryDirectory() as d:
-        dst = Path(d) / name
-        shutil.copyfile(path, dst)
-        mlflow.log_artifact(str(dst), artifact_path=artifact_path)
 
 
 def log_predictor(mlflow: Any, predictor: Any, state_mm: Any, action: Any, name: str) -> Any:
