@@ -54,4 +54,5 @@ def test_two_clones_give_identical_output_hashes(tmp_path):
     for r, p, log in zip(repos, procs, logs):
         assert p.returncode == 0, f"{r}: dvc repro failed\n{log[-3000:]}"
     assert set(output_hashes(repos[0])) >= {"raw", "processed/manipulator.h5", "models/env", "models/robot"}
-    assert differences(*repos) == []
+    diff = differences(*repos)
+    assert not diff, "outputs that differ between the clones:\n" + "\n".join(diff)
