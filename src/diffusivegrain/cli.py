@@ -1,4 +1,4 @@
-"""``diffusivegrain``: the commands a user reaches for, run from the repository root.
+"""diffusivegrain: the commands a user reaches for, run from the repository root.
 
     diffusivegrain check [--emulate]            rig health table (python -m diffusivegrain.rig.check)
     diffusivegrain capture [--protocol P]       the capture stage (pipeline/capture.py)
