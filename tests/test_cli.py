@@ -105,3 +105,20 @@ def test_predict_refuses_bad_input_naming_it(tmp_path, robot_model, capsys):
     assert cli.main(["predict", "--model", str(robot_model), "--height", str(tmp_path / "state.npy"),
                      "--action", "AF"]) == 2
     assert "no robot seen in the height map; give --pose" in capsys.readouterr().err
+
+
+def test_predict_from_a_processed_sample_shows_the_recorded_next_frame(tmp_path, robot_model):
+    import h5py
+
+    rng = np.random.default_rng(0)
+    with h5py.File(tmp_path / "experiment.h5", "w") as f:
+        f["frames/height_mm"] = rng.uniform(0, 5, (3, 32, 32)).astype(np.float32)
+        f["samples/state_frame"] = np.array([0, 1])
+        f["samples/next_frame"] = np.array([1, 2])
+        f["samples/action"] = rng.integers(0, 255, (2, 3, 32, 32), dtype=np.uint8)
+    out = tmp_path / "pred"
+    assert cli.main(["predict", "--model", str(robot_model), "--h5", str(tmp_path / "experiment.h5"),
+                     "--sample", "1", "--out", str(out)]) == 0
+    assert np.load(out.with_suffix(".npy")).shape == (32, 32)
+    assert cli.main(["predict", "--model", str(robot_model), "--h5", str(tmp_path / "experiment.h5"),
+                     "--sample", "2", "--out", str(out)]) == 2
