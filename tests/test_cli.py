@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from diffusivegrain import cli
+from diffusivegrain.utils.repo import repo_root
 from diffusivegrain.predictors import Normalizer, RobotPredictor, RobotPredictorConfig, UNetConfig, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,12 +63,21 @@ def test_report_runs_the_report_stage(tmp_path, monkeypatch):
     assert json.loads((tmp_path / "reports" / size / "summary.json").read_text())["fr_pos_cm"] is None
 
 
-def test_a_stage_without_its_input_fails_in_one_line(tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize("stage, missing, producer", [
+    ("preexperiments", "raw/manifest.json", "capture"),
+    ("convert", "raw/manifest.json", "capture"),
+    ("augment", "processed/robot.h5", "convert"),
+])
+def test_a_stage_without_its_input_fails_in_one_line(tmp_path, monkeypatch, capsys, stage, missing, producer):
     monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("DIFFUSIVEGRAIN_ROOT", str(tmp_path))  # where an MLflow store would be created
+    repo_root.cache_clear()
     shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
-    assert cli._run_script("preexperiments", []) == 1
-    assert capsys.readouterr().err.strip() == ("preexperiments: error: raw/manifest.json not found "
-                                               "(run `dvc repro capture` first)")
+    try:
+        assert cli._run_script(stage, []) == 1
+    finally:
+        repo_root.cache_clear()
+    assert capsys.readouterr().err.strip() == f"{stage}: error: {missing} not found (run `dvc repro {producer}` first)"
     assert not (tmp_path / "mlflow.db").exists()
 
 
