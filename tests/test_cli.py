@@ -11,8 +11,8 @@ import pytest
 import torch
 
 from diffusivegrain import cli
-from diffusivegrain.utils.repo import repo_root
 from diffusivegrain.predictors import Normalizer, RobotPredictor, RobotPredictorConfig, UNetConfig, save_checkpoint
+from diffusivegrain.utils.repo import repo_root
 
 ROOT = Path(__file__).resolve().parents[1]
 
