@@ -23,6 +23,7 @@ stages:
       - pipeline/preexperiments.py
       - src/diffusivegrain/analysis
       - src/diffusivegrain/vision
+      - src/diffusivegrain/reporting
       - raw
     params:
       - size
@@ -31,6 +32,8 @@ stages:
       - reports/${size}/fig3_pre_experiments.png:
           cache: false
       - reports/${size}/pre_experiments.json:
+          cache: false
+      - reports/${size}/fig3_ratio_vs_gap.csv:
           cache: false
 
   convert:
@@ -102,6 +105,7 @@ stages:
       - raw/manifest.json
       - reports/${size}/fig3_pre_experiments.png
       - reports/${size}/pre_experiments.json
+      - reports/${size}/fig3_ratio_vs_gap.csv
       - reports/${size}/convert_report.json
       - reports/${size}/fig_augmentation.png
       - models/env
@@ -126,3 +130,9 @@ stages:
     metrics:
       - reports/${size}/summary.json:
           cache: false
+
+plots:
+  - Fig. 3 displacement ratio against gap:
+      x: gap_cm
+      y:
+        reports/${size}/fig3_ratio_vs_gap.csv: [fore_aft, lateral, paper_fore_aft]

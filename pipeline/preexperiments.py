@@ -9,9 +9,10 @@ from diffusivegrain.analysis.preexperiments import figure, robot_state_changes, 
 from diffusivegrain.config import load_params
 from diffusivegrain.raw import load_manifest
 from diffusivegrain.reporting import paper_reference
+from diffusivegrain.reporting.page import ratio_vs_gap_csv
 from diffusivegrain.tracking import stage_run
 from diffusivegrain.utils import require_inputs
-from diffusivegrain.utils.atomic import write_json_atomic
+from diffusivegrain.utils.atomic import write_bytes_atomic, write_json_atomic
 from diffusivegrain.utils.repo import reports_dir
 from diffusivegrain.vision import TankGrid
 
@@ -35,6 +36,7 @@ def main(argv: list[str] | None = None) -> int:
                "paper": {"fore_aft_ratio": {str(g): r for g, r in
                                             paper_reference()["fig3"]["fore_aft_ratio"]["by_gap_cm"].items()}}}
         write_json_atomic(metrics_path, out)
+        write_bytes_atomic(reports_dir(params) / "fig3_ratio_vs_gap.csv", ratio_vs_gap_csv(spacing).encode())
         figure(spacing, robot, fig_path, simulated=simulated)
         for direction, rows in spacing["directions"].items():
             for gap, row in rows.items():

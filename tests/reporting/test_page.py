@@ -120,3 +120,10 @@ def test_dvc_metrics_show_fits_120_columns(tmp_path):
     lines = p.stdout.rstrip("\n").splitlines()
     assert len(lines) == 3 and "t3_obst_cm" in lines[0]
     assert max(len(line.rstrip()) for line in lines) <= 120, p.stdout
+
+
+def test_fig3_ratio_csv_has_every_direction_and_the_papers_ratio():
+    spacing = {"directions": {"fore_aft": {"0": {"ratio": 0.9}, "8": {"ratio": 1.0}},
+                              "lateral": {"0": {"ratio": 1.02}}}}
+    assert page.ratio_vs_gap_csv(spacing).splitlines() == [
+        "gap_cm,fore_aft,lateral,paper_fore_aft", "0,0.9000,1.0200,0.42", "8,1.0000,,"]

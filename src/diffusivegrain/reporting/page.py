@@ -46,6 +46,7 @@ OUTPUTS: list[Output] = [
     Output("filmstrips/*.png", "Trial filmstrips (Figs. 5, 12, 13)", "policy", "figure"),
     Output("fig_augmentation.png", "Augmentation: obstacles stamped into robot frames", "augment", "figure"),
     Output("pre_experiments.json", "Pre-experiment numbers", "preexperiments", "data"),
+    Output("fig3_ratio_vs_gap.csv", "Fig. 3 ratio against gap (`dvc plots show`)", "preexperiments", "data"),
     Output("convert_report.json", "Conversion report (poses read from images against the simulator)", "convert",
            "data"),
 ]
@@ -194,6 +195,17 @@ def paper_table(key: str) -> str:
     rows = [[name, json.dumps({k: v for k, v in entry.items() if k != "source"})]
             for name, entry in ref.items() if isinstance(entry, dict)]
     return _md_table(["quantity", "paper"], rows)
+
+
+def ratio_vs_gap_csv(spacing: dict) -> str:
+    """Fig. 3's displacement ratio against gap: one column per direction, then the paper's fore-aft."""
+    dirs = {d: {float(g): row["ratio"] for g, row in rows.items()} for d, rows in spacing["directions"].items()}
+    paper = {float(g): r for g, r in paper_reference()["fig3"]["fore_aft_ratio"]["by_gap_cm"].items()}
+    lines = [",".join(["gap_cm", *dirs, "paper_fore_aft"])]
+    for g in sorted({g for rows in dirs.values() for g in rows}):
+        cells = [f"{rows[g]:.4f}" if g in rows else "" for rows in dirs.values()]
+        lines.append(",".join([f"{g:g}", *cells, f"{paper[g]:g}" if g in paper else ""]))
+    return "\n".join(lines) + "\n"
 
 
 def collect(reports: Path) -> None:
