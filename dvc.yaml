@@ -1,6 +1,6 @@
 stages:
   capture:
-    cmd: python pipeline/capture.py --no-progress
+    cmd: python pipeline/capture.py
     deps:
       - pipeline/capture.py
       - src/diffusivegrain/sim
@@ -25,15 +25,18 @@ stages:
       - pipeline/preexperiments.py
       - src/diffusivegrain/analysis
       - src/diffusivegrain/vision
+      - src/diffusivegrain/reporting
       - raw
     params:
+      - size
       - params_stages.yaml:
           - preexperiments
     outs:
-      - reports/fig3_pre_experiments.png:
+      - reports/${size}/fig3_pre_experiments.png:
           cache: false
-    metrics:
-      - reports/pre_experiments.json:
+      - reports/${size}/pre_experiments.json:
+          cache: false
+      - reports/${size}/fig3_ratio_vs_gap.csv:
           cache: false
 
   convert:
@@ -54,8 +57,7 @@ stages:
       - processed/manipulator.h5
       - processed/robot.h5
       - processed/experiment.h5
-    metrics:
-      - processed/convert_report.json:
+      - reports/${size}/convert_report.json:
           cache: false
 
   augment:
@@ -71,7 +73,7 @@ stages:
           - sizes.${size}.augment
     outs:
       - processed/robot_augmented.h5
-      - reports/fig_augmentation.png:
+      - reports/${size}/fig_augmentation.png:
           cache: false
 
   train_env:
@@ -103,3 +105,48 @@ stages:
     outs:
       - models/robot:
           persist: true
+
+  report:
+    cmd: python pipeline/report.py
+    deps:
+      - pipeline/report.py
+      - src/diffusivegrain/reporting
+      - src/diffusivegrain/utils
+      - src/diffusivegrain/config.py
+      - src/diffusivegrain/tracking.py
+      - raw/manifest.json
+      - reports/${size}/fig3_pre_experiments.png
+      - reports/${size}/pre_experiments.json
+      - reports/${size}/fig3_ratio_vs_gap.csv
+      - reports/${size}/convert_report.json
+      - reports/${size}/fig_augmentation.png
+      - models/env
+      - models/robot
+    params:
+      - size
+      - params_stages.yaml:
+          - capture.seed
+          - convert
+          - augment.seed
+          - train_env
+          - train_robot
+      - params_sizes.yaml:
+          - sizes.${size}.convert
+          - sizes.${size}.train_env
+          - sizes.${size}.train_robot
+    outs:
+      - reports/${size}/README.md:
+          cache: false
+      - reports/${size}/fig13_env_predictions.png:
+          cache: false
+      - reports/${size}/fig14_robot_predictions.png:
+          cache: false
+    metrics:
+      - reports/${size}/summary.json:
+          cache: false
+
+plots:
+  - Fig. 3 displacement ratio against gap:
+      x: gap_cm
+      y:
+        reports/${size}/fig3_ratio_vs_gap.csv: [fore_aft, lateral, paper_fore_aft]

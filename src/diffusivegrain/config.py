@@ -234,8 +234,6 @@ class CaptureParams(Section):
 
 # --- analysis and datasets -----------------------------------------------------------------------
 class PreexperimentsParams(Section):
-    figure: str = None
-    metrics: str = None
     analysis_px: PosInt = None
 
 
@@ -246,7 +244,6 @@ class ConvertParams(Section):
     raw_dirs: Annotated[list[str], Field(min_length=1)] = None  # default: [capture.raw_dir]
     out_dir: str = None
     datasets: list[Literal["manipulator", "robot", "experiment"]] = None
-    report: str = None
     resolution: Annotated[int, Field(ge=8, le=4096)] = None
     vision_px: Annotated[int, Field(ge=8, le=4096)] = None
     pairs: Literal["action", "consecutive"] = None
@@ -273,7 +270,6 @@ class ConvertParams(Section):
 class AugmentParams(Section):
     source: str = None
     out: str = None
-    figure: str = None
     seed: int = None
     n_min: PosInt = None
     n_max: PosInt = None
