@@ -49,7 +49,7 @@ stages:
       - processed/robot.h5
       - processed/experiment.h5
     metrics:
-      - processed/convert_report.json:
+      - reports/${size}/convert_report.json:
           cache: false
 
   augment:

@@ -130,7 +130,7 @@ preexperiments:
 convert:            # raw trials -> processed/*.h5 (docs/hdf5_layout.md)
   out_dir: processed
   datasets: [manipulator, robot, experiment]
-  report: processed/convert_report.json
+  track: {max_turn_deg: 30.0, decisive_mm: 8.0}   # robot heading through a trial (vision/track.py)
   resolution: 96                     # output images (paper: 400x400)
   vision_px: 200                     # grid on which poses are read, independent of resolution
   pairs: action                      # action (before/after each action) | consecutive (every frame pair)

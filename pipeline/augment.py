@@ -9,6 +9,7 @@ from diffusivegrain.config import load_params
 from diffusivegrain.datasets.augment import AugmentConfig, augment_file
 from diffusivegrain.datasets.figures import augmentation_figure
 from diffusivegrain.tracking import stage_run
+from diffusivegrain.utils.process import sigterm_raises
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,11 +35,12 @@ def main(argv: list[str] | None = None) -> int:
             mlf.log_metrics({k: float(v) for k, v in s.items()})
             mlf.log_artifact(str(fig), artifact_path="samples")
 
-    if args.no_track:
-        run(None)
-    else:
-        with stage_run("augment", params["size"], {"augment": p}) as mlf:
-            run(mlf)
+    with sigterm_raises():
+        if args.no_track:
+            run(None)
+        else:
+            with stage_run("augment", params["size"], {"augment": p}) as mlf:
+                run(mlf)
     return 0
 
 

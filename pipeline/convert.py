@@ -8,9 +8,12 @@ from pathlib import Path
 
 from diffusivegrain.config import load_params
 from diffusivegrain.datasets import ConvertConfig, ConvertError, convert_dataset
+from diffusivegrain.datasets.convert import HAS_OBSTACLES, KIND
 from diffusivegrain.datasets.figures import samples_figure
 from diffusivegrain.tracking import stage_run
 from diffusivegrain.utils.atomic import write_json_atomic
+from diffusivegrain.utils.process import sigterm_raises
+from diffusivegrain.utils.repo import reports_dir
 from diffusivegrain.vision.evaluate import goals_met
 
 
@@ -27,14 +30,15 @@ def main(argv: list[str] | None = None) -> int:
     cfg = ConvertConfig.from_params(p)
     raw = Path(p.get("raw_dir") or params["capture"]["raw_dir"])
     out = Path(p.get("out_dir", "processed"))
-    report_path = Path(p.get("report", out / "convert_report.json"))
+    report_path = Path(p.get("report") or reports_dir(params) / "convert_report.json")
     report = {"size": params["size"], "datasets": {}}
 
     def run(mlf):
         for name in p.get("datasets", ["manipulator", "robot", "experiment"]):
             r = convert_dataset(raw, out / f"{name}.h5", name, cfg, size=params["size"])
             s = r.summary()
-            s["goals_met"] = goals_met(s["pose_errors"])
+            s["goals_met"] = goals_met(s["pose_errors"], has_robot=KIND[name] == "robot",
+                                       has_obstacles=HAS_OBSTACLES[name])
             report["datasets"][name] = s
             print(f"convert {name}: {r.n_trials} trials, {r.n_frames} frames, {r.n_samples} samples "
                   f"{s['split_samples']}, {s['frames_per_s']} frames/s, skipped {len(r.skipped)}")
@@ -45,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
                                  f"{name}.frames_per_s": s["frames_per_s"] or 0.0,
                                  **{f"{name}.split.{k}": v for k, v in r.split_samples.items()},
                                  **{f"{name}.pose.{k}": float(v) for k, v in s["pose_errors"].items()
-                                    if v == v}})
+                                    if isinstance(v, (int, float))}})
                 fig = samples_figure(out / f"{name}.h5", out / f".{name}_samples.png")
                 mlf.log_artifact(str(fig), artifact_path="samples")
                 fig.unlink(missing_ok=True)
@@ -54,11 +58,12 @@ def main(argv: list[str] | None = None) -> int:
             mlf.log_artifact(str(report_path))
 
     try:
-        if args.no_track:
-            run(None)
-        else:
-            with stage_run("convert", params["size"], {"convert": p}) as mlf:
-                run(mlf)
+        with sigterm_raises():
+            if args.no_track:
+                run(None)
+            else:
+                with stage_run("convert", params["size"], {"convert": p}) as mlf:
+                    run(mlf)
     except ConvertError as e:
         print(f"convert: error: {e}", file=sys.stderr)
         return 2

@@ -31,7 +31,7 @@ def test_augment_keeps_labels(converted, tmp_path):
     with h5py.File(src) as f, h5py.File(dst) as g:
         for k in ("train", "val", "test"):
             assert (f[f"splits/{k}"][()] == g[f"splits/{k}"][()]).all()
-        n = g["frames/n_obstacles"][()]
+        n = g["samples/n_obstacles"][()]
         assert ((n >= 1) & (n <= 5)).all()
     # deterministic
     augment_file(src, tmp_path / "again.h5", AugmentConfig())

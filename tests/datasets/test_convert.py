@@ -24,7 +24,7 @@ def test_round_trip(converted, raw_root):
     ds = DepthActionDataset(path, split=None)
     assert len(ds) == res["robot"].n_samples == 6
     with h5py.File(path, "r") as f:
-        assert int(f.attrs["schema_version"]) == 1
+        assert int(f.attrs["schema_version"]) == 2
         tid = f["trials/trial_id"][int(f["samples/trial"][0])].decode()
         raw_idx = int(f["frames/raw_index"][int(f["samples/state_frame"][0])])
         sha = f["frames/sha256"][int(f["samples/state_frame"][0])].decode()
@@ -34,9 +34,9 @@ def test_round_trip(converted, raw_root):
     hb = height_map(trial.frame(raw_idx), trial.calibration, TankGrid(200))
     expect = cv2.resize(hb, (RES, RES), interpolation=cv2.INTER_AREA)
     item = ds[0]
-    np.testing.assert_allclose(item["state_mm"][0].numpy(), expect, atol=1e-4)
+    np.testing.assert_allclose(item["state_mm"][0].numpy(), expect, atol=0.0501)  # stored in 0.1 mm steps
     lo, hi = normalizer_params(path)["state_range_mm"]
-    np.testing.assert_allclose(item["state"][0].numpy(), np.clip((expect - lo) * 2 / (hi - lo) - 1, -1, 1), atol=1e-5)
+    np.testing.assert_allclose(item["state"][0].numpy(), np.clip((expect - lo) * 2 / (hi - lo) - 1, -1, 1), atol=1e-3)
     for k, shape in (("state", (1, RES, RES)), ("action", (3, RES, RES)), ("target", (1, RES, RES))):
         assert item[k].dtype == torch.float32 and tuple(item[k].shape) == shape
         assert item[k].min() >= -1 and item[k].max() <= 1
@@ -59,7 +59,7 @@ def test_manipulator_file(converted):
         assert np.isfinite(f["samples/action_pose"][()]).all()
         assert (f["frames/n_obstacles"][()] >= 1).mean() > 0.5  # one trial hides its only rock under a leg
         attrs = json.loads(f.attrs["units"])
-        assert "height_mm" in attrs
+        assert "height" in attrs
 
 
 def test_split_by_trial(converted):

@@ -23,6 +23,7 @@ from ..raw.format import MANIFEST_FILE, RawFormatError
 from ..geometry import legs_for
 from ..rig.base import Rig
 from ..utils.atomic import write_json_atomic
+from ..utils.process import exit_with_parent
 from .protocols import TrialSpec
 
 
@@ -95,28 +96,11 @@ def capture_workers(value: int | str, rig_type: str) -> int:
 _WORKER_RIG: Rig | None = None
 
 
-def _exit_with_parent() -> None:
-    """A worker whose capture process died (even by SIGKILL) exits too; its unfinished trial stays
-    a temp folder, which the next capture quarantines."""
-    import multiprocessing.connection
-    import threading
-
-    parent = multiprocessing.parent_process()
-    if parent is None:
-        return
-
-    def watch() -> None:
-        multiprocessing.connection.wait([parent.sentinel])
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
-
-
 def _worker_start(rig_params: dict) -> None:
     global _WORKER_RIG
     from ..rig.factory import rig_from_params
 
-    _exit_with_parent()
+    exit_with_parent()
     cv2.setNumThreads(1)
     _WORKER_RIG = rig_from_params(rig_params)
     _WORKER_RIG.connect()

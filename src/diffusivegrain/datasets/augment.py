@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,7 +21,7 @@ import numpy as np
 from ..vision.grid import TankGrid
 from ..geometry import leg_hubs
 from .action_image import ActionImageSpec, render_action
-from .h5io import MAX_OBSTACLES, H5Writer
+from .h5io import MAX_OBSTACLES, H5Writer, augmented_layout, read_heights, source_fingerprint
 
 
 @dataclass(frozen=True)
@@ -149,45 +150,43 @@ def augment_sample(state: np.ndarray, next_state: np.ndarray, masks: list[np.nda
 
 
 def augment_file(source: str | Path, out: str | Path, cfg: AugmentConfig) -> dict:
-    """robot.h5 -> robot_augmented.h5 (same layout; two frames per sample)."""
+    """robot.h5 -> robot_augmented.h5: per sample, a reference to the source sample and the stamps'
+    added height (int16 steps, zero away from the obstacles), not a second copy of its frames.
+    ``augmented_from`` holds the source's path relative to the file; read it with SampleReader."""
     source, out = Path(source), Path(out)
     with h5py.File(source, "r") as f:
         shape = tuple(int(v) for v in f.attrs["resolution"])
         grid = TankGrid(shape[1], tuple(map(float, f.attrs["tank_mm"])))
         n = f["samples/action_id"].shape[0]
-        writer = H5Writer(out, shape, cfg.compression)
+        writer = H5Writer(out, shape, cfg.compression, layout=augmented_layout)
         ok = False
         counts = []
         try:
-            S = {k: f[f"samples/{k}"] for k in f["samples"]}
-            F = {k: f[f"frames/{k}"] for k in f["frames"]}
+            S = {k: f[f"samples/{k}"] for k in ("state_frame", "next_frame")}
+            F = {k: f[f"frames/{k}"] for k in ("robot_mask", "robot")}
             for i in range(n):
                 a, b = int(S["state_frame"][i]), int(S["next_frame"][i])
-                s_mm, n_mm = F["height_mm"][a], F["height_mm"][b]
+                s_mm, n_mm = read_heights(f, a), read_heights(f, b)
                 ma, mb = F["robot_mask"][a], F["robot_mask"][b]
                 rng = np.random.default_rng([cfg.seed, i])
-                aug_s, aug_n, obs = augment_sample(s_mm, n_mm, [ma, mb], F["robot"][a], grid, cfg, rng)
+                aug_s, _, obs = augment_sample(s_mm, n_mm, [ma, mb], F["robot"][a], grid, cfg, rng)
                 counts.append(len(obs))
-                ob = np.full((2, MAX_OBSTACLES, 2), np.nan, np.float32)
+                ob = np.full((1, MAX_OBSTACLES, 2), np.nan, np.float32)
                 for k, (x, y, _, _) in enumerate(obs):
-                    ob[:, k] = (x, y)
-                first = writer.add_frames({
-                    "height_mm": np.stack([aug_s, aug_n]), "robot_mask": np.stack([ma, mb]),
-                    "robot": np.stack([F["robot"][a], F["robot"][b]]), "obstacles": ob,
-                    "n_obstacles": np.full(2, len(obs), np.int8), "trial": F["trial"][[a, b]],
-                    "raw_index": F["raw_index"][[a, b]], "sha256": F["sha256"][[a, b]]})
-                row = {k: S[k][i:i + 1] for k in S if k not in ("state_frame", "next_frame")}
-                writer.add_samples({**row, "state_frame": np.array([first]), "next_frame": np.array([first + 1])})
+                    ob[0, k] = (x, y)
+                writer.add_samples({"source_sample": np.array([i]), "stamp_mm": (aug_s - s_mm)[None],
+                                    "obstacles": ob, "n_obstacles": np.array([len(obs)])})
             trials = [{"trial_id": t.decode(), "protocol": p.decode(), "split": s.decode(), "sha256": h.decode()}
                       for t, p, s, h in zip(f["trials/trial_id"][()], f["trials/protocol"][()],
                                             f["trials/split"][()], f["trials/sha256"][()])]
             splits = {k: f[f"splits/{k}"][()] for k in ("train", "val", "test")}
             attrs = {k: f.attrs[k] for k in f.attrs}
-            attrs.update({"dataset": "robot_augmented", "n_frames": writer.n_frames, "n_samples": writer.n_samples,
-                          "augmented_from": source.name,
+            attrs.update({"dataset": "robot_augmented", "n_frames": 0, "n_samples": writer.n_samples,
+                          "augmented_from": os.path.relpath(source.resolve(), out.resolve().parent), "source_fingerprint": source_fingerprint(f),
                           "augment": json.dumps({k: v for k, v in cfg.__dict__.items()}, sort_keys=True),
-                          "augment_note": "frames/obstacles hold the inserted centres of mass; robot poses, masks, "
-                                          "actions and targets are the source's"})
+                          "augment_note": "samples/stamp: height added to both I_t and I_t+1 of source sample "
+                                          "samples/source_sample; samples/obstacles: the inserted centres of mass; "
+                                          "robot poses, masks, actions and targets are the source's"})
             writer.finish(trials, splits, attrs)
             ok = True
         finally:

@@ -9,6 +9,7 @@ Simulator ground truth is only compared against, never stored as a label.
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import multiprocessing as mp
 import time
@@ -24,12 +25,15 @@ from ..raw import RawFormatError, RawTrial, load_manifest
 from ..raw.format import CALIBRATION_FILE, FRAMES_FILE, STEPS_FILE, TRIAL_FILE
 from ..vision import TankGrid, VisionConfig, detect, height_map
 from ..vision.evaluate import PoseErrors
+from ..vision.track import UNRESOLVED, TrackConfig, track_headings
 from ..geometry import ACTION_IDS
+from ..utils.process import pool_worker_start
 from .action_image import ActionImageSpec, action_image
-from .h5io import MAX_OBSTACLES, SCHEMA_VERSION, H5Writer
+from .h5io import HEIGHT_STEP_MM, MAX_OBSTACLES, SCHEMA_VERSION, H5Writer
 
 DATASETS = ("manipulator", "robot", "experiment")
 KIND = {"manipulator": "manipulator", "robot": "robot", "experiment": "robot"}
+HAS_OBSTACLES = {"manipulator": True, "robot": False, "experiment": True}
 
 
 class ConvertError(RuntimeError):
@@ -49,6 +53,7 @@ class ConvertConfig:
     compression: str | None = "lzf"  # none | lzf | gzipN (chosen by benchmarks/bench_convert.py)
     workers: int = 2
     skip_bad: bool = False
+    track: TrackConfig = TrackConfig()
 
     @classmethod
     def from_params(cls, p: dict) -> "ConvertConfig":
@@ -57,6 +62,8 @@ class ConvertConfig:
         if unknown:
             raise ValueError(f"params: unknown key(s) in convert: {sorted(unknown)}")
         kw = {k: v for k, v in p.items() if k in known}
+        if "track" in kw:
+            kw["track"] = TrackConfig(**kw["track"])
         for k in ("state_range_mm", "delta_range_mm"):
             if k in kw:
                 kw[k] = tuple(float(x) for x in kw[k])
@@ -70,9 +77,15 @@ class ConvertConfig:
 
 # --- one trial (runs in a worker) ------------------------------------------------------------
 
+WALL_CLOCK_KEYS = ("created_utc", "completed_utc")  # trial.json keys that differ between identical captures
+
+
 def _trial_checksum(path: Path) -> str:
+    """Checksum of a trial's records, without the wall-clock times: identical data, identical files."""
     h = hashlib.sha256()
-    for name in (TRIAL_FILE, CALIBRATION_FILE, FRAMES_FILE, STEPS_FILE):
+    meta = json.loads((path / TRIAL_FILE).read_bytes())
+    h.update(json.dumps({k: v for k, v in meta.items() if k not in WALL_CLOCK_KEYS}, sort_keys=True).encode())
+    for name in (CALIBRATION_FILE, FRAMES_FILE, STEPS_FILE):
         h.update((path / name).read_bytes())
     return h.hexdigest()
 
@@ -124,7 +137,10 @@ def process_trial(path: Path, dataset: str, cfg: ConvertConfig, with_gt: bool = 
         for r, i in enumerate(used):
             p = trial.frame_path(i)
             t0 = time.perf_counter()
-            depth = trial.frame(i)
+            data = trial.read_frame_bytes(i)
+            if not data:
+                raise RawFormatError(f"{p}: frame {i} is an empty file (0 bytes)")
+            depth = trial.decode_frame(data, i)
             t1 = time.perf_counter()
             if not depth.any():
                 raise RawFormatError(f"{p}: depth is all zero (no valid pixel)")
@@ -142,15 +158,21 @@ def process_trial(path: Path, dataset: str, cfg: ConvertConfig, with_gt: bool = 
             timing["detect"] += t3 - t2
             fr["height_mm"][r] = _resample(hb, (H, W))
             fr["robot_mask"][r] = _resample(st.robot_mask.astype(np.uint8), (H, W), nearest=True)
-            if st.robot is not None:
-                fr["robot"][r] = st.robot
             k = min(len(st.obstacles), MAX_OBSTACLES)
             fr["n_obstacles"][r] = k
             if k:
                 fr["obstacles"][r, :k] = st.obstacles[:k]
-            if i in gt:
-                errors.add(st, gt[i], f"{tid}:{i}", trial.calibration.tank_size_mm)
             row[i] = (r, st)
+        # frames are a sequence: the heading is tracked through the trial
+        phis, flags = track_headings([row[i][1].robot_headings or None for i in used], cfg.track)
+        fr["robot_flag"] = np.asarray(flags, np.int8)
+        for r, i in enumerate(used):
+            st = row[i][1]
+            if st.robot is not None:
+                fr["robot"][r] = (st.robot[0], st.robot[1], phis[r])
+                st.robot = (st.robot[0], st.robot[1], phis[r]) if flags[r] != UNRESOLVED else None
+            if i in gt:
+                errors.add(st, gt[i], f"{tid}:{i}", trial.calibration.tank_size_mm, flag=flags[r])
         kind = KIND[dataset]
         slope = float(trial.meta.get("slope_deg", trial.calibration.slope_deg))
         setup_orient = float((trial.meta.get("labels") or {}).get("orientation_deg",
@@ -184,7 +206,7 @@ def process_trial(path: Path, dataset: str, cfg: ConvertConfig, with_gt: bool = 
                 "frames": fr, "samples": sm, "errors": errors, "timing": timing}
     except RawFormatError as e:
         raise ConvertError(f"trial {tid}: {e}") from None
-    except (OSError, ValueError, KeyError) as e:
+    except (OSError, ValueError, KeyError, cv2.error) as e:
         raise ConvertError(f"trial {tid} ({path}): {type(e).__name__}: {e}") from None
 
 
@@ -285,7 +307,7 @@ def convert_dataset(raw_root: str | Path, out_path: str | Path, dataset: str, cf
     own_pool = None
     try:
         if pool is None and cfg.workers > 1 and len(jobs) > 1:
-            own_pool = pool = mp.get_context("fork").Pool(cfg.workers)
+            own_pool = pool = mp.get_context("fork").Pool(cfg.workers, initializer=pool_worker_start)
         results = pool.imap(_worker, [j for j in jobs if j[0].is_dir()]) if pool is not None \
             else (_worker(j) for j in jobs if j[0].is_dir())
         trials: list[dict] = []
@@ -325,7 +347,7 @@ def convert_dataset(raw_root: str | Path, out_path: str | Path, dataset: str, cf
             "delta_range_mm": np.array(cfg.delta_range_mm, np.float64),
             "pairs": cfg.pairs, "n_frames": writer.n_frames, "n_samples": writer.n_samples, "n_trials": len(trials),
             "split_seed": int(cfg.split_seed), "split_fractions": list(map(float, cfg.splits.get(dataset, []))),
-            "units": {"height_mm": "mm along the tank normal, groomed sand = 0", "robot": "x mm, y mm, phi rad from +x",
+            "units": {"height": f"int16 steps of {HEIGHT_STEP_MM} mm along the tank normal, groomed sand = 0", "robot": "x mm, y mm, phi rad from +x",
                       "obstacles": "mm (tank frame: x lateral, y up-slope)", "action": "uint8 RGB, /127.5 - 1 -> [-1, 1]",
                       "grid": "row 0 = up-slope end, column 0 = tank x = 0"},
             "normalisation": "x_norm = 2 (x_mm - lo) / (hi - lo) - 1, clipped to [-1, 1]; state uses state_range_mm, "

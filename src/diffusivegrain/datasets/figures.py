@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..utils.atomic import atomic_path  # noqa: E402
+from .h5io import SampleReader, read_heights  # noqa: E402
 
 
 def _save(fig, path: Path) -> Path:
@@ -30,7 +31,7 @@ def samples_figure(h5_path: str | Path, out: str | Path, n: int = 4) -> Path:
         fig, ax = plt.subplots(len(idx), 4, figsize=(10, 2.6 * len(idx)), squeeze=False)
         for r, i in enumerate(idx):
             a, b = f["samples/state_frame"][i], f["samples/next_frame"][i]
-            s, nx = f["frames/height_mm"][a], f["frames/height_mm"][b]
+            s, nx = read_heights(f, a), read_heights(f, b)
             ax[r, 0].imshow(s, cmap="viridis", vmin=lo, vmax=hi)
             ax[r, 1].imshow(f["samples/action"][i].transpose(1, 2, 0))
             ax[r, 2].imshow(nx - s, cmap="coolwarm", vmin=-d / 4, vmax=d / 4)
@@ -52,26 +53,28 @@ def samples_figure(h5_path: str | Path, out: str | Path, n: int = 4) -> Path:
 
 def augmentation_figure(source: str | Path, augmented: str | Path, out: str | Path, n: int = 4) -> Path:
     """Rows: samples; columns: I_t before, I_t after augmentation, target before, target after."""
-    with h5py.File(source, "r") as fs, h5py.File(augmented, "r") as fa:
-        N = fs["samples/action_id"].shape[0]
+    src, aug = SampleReader(source), SampleReader(augmented)
+    try:
+        lo, hi = src.f.attrs["state_range_mm"]
+        d = float(src.f.attrs["delta_range_mm"][1]) / 4
+        N = int(aug.f.attrs["n_samples"])
         idx = np.unique(np.linspace(0, N - 1, min(n, N)).astype(int))
-        lo, hi = fs.attrs["state_range_mm"]
-        d = float(fs.attrs["delta_range_mm"][1]) / 4
         fig, ax = plt.subplots(len(idx), 5, figsize=(12.5, 2.6 * len(idx)), squeeze=False)
         for r, i in enumerate(idx):
-            a, b = fs["samples/state_frame"][i], fs["samples/next_frame"][i]
-            s0, n0 = fs["frames/height_mm"][a], fs["frames/height_mm"][b]
-            a2, b2 = fa["samples/state_frame"][i], fa["samples/next_frame"][i]
-            s1, n1 = fa["frames/height_mm"][a2], fa["frames/height_mm"][b2]
+            s0, n0 = src.heights(int(aug.source_sample[i]))
+            s1, n1 = aug.heights(i)
             ax[r, 0].imshow(s0, cmap="viridis", vmin=lo, vmax=hi)
             ax[r, 1].imshow(s1, cmap="viridis", vmin=lo, vmax=hi)
-            ax[r, 2].imshow(fa["samples/action"][i].transpose(1, 2, 0))
+            ax[r, 2].imshow(aug.action(i).transpose(1, 2, 0))
             ax[r, 3].imshow(n0 - s0, cmap="coolwarm", vmin=-d, vmax=d)
             ax[r, 4].imshow(n1 - s1, cmap="coolwarm", vmin=-d, vmax=d)
-            ax[r, 0].set_ylabel(f"#{i}: +{int(fa['frames/n_obstacles'][a2])} obstacles")
+            ax[r, 0].set_ylabel(f"#{i}: +{int(aug.f['samples/n_obstacles'][i])} obstacles")
         for c, t in enumerate(["I_t before", "I_t augmented", "A_t", "target before", "target augmented"]):
             ax[0, c].set_title(t)
         for a_ in ax.ravel():
             a_.set_xticks([]), a_.set_yticks([])
         fig.tight_layout()
+    finally:
+        src.close()
+        aug.close()
     return _save(fig, Path(out))

@@ -2,9 +2,12 @@
 
 Layout (schema version ``SCHEMA_VERSION``; documented in docs/hdf5_layout.md)::
 
-    /frames/height_mm      (F, H, W) float32  rectified tank height I (mm), chunk (1, H, W)
+    /frames/height         (F, H, W) int16    rectified tank height I in steps of HEIGHT_STEP_MM (0.1 mm;
+                                              read with ``read_heights``), chunk (1, H, W)
     /frames/robot_mask     (F, H, W) uint8    robot pixel set p (1 = robot), chunk (1, H, W)
     /frames/robot          (F, 3)    float32  image-derived robot (x mm, y mm, phi rad); NaN if none
+    /frames/robot_flag     (F,)      int8     heading: 0 ok, 1 tracked (image ambiguous, heading from the
+                                              trial's track), 2 unresolved (phi NaN), 3 no robot
     /frames/obstacles      (F, 5, 2) float32  image-derived obstacle centres of mass (mm); NaN padded
     /frames/n_obstacles    (F,)      int8
     /frames/trial          (F,)      int32    row in /trials
@@ -21,8 +24,10 @@ Layout (schema version ``SCHEMA_VERSION``; documented in docs/hdf5_layout.md)::
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -31,75 +36,109 @@ import numpy as np
 
 from ..utils.atomic import fsync_dir
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 MAX_OBSTACLES = 5
+HEIGHT_STEP_MM = 0.1  # the camera resolves 1 mm; int16 covers -3276.8 .. 3276.7 mm
+HEIGHT_LIMITS_MM = (-3276.8, 3276.7)
+
+
+def encode_heights(mm: np.ndarray) -> np.ndarray:
+    """Heights (mm) -> int16 steps of HEIGHT_STEP_MM (rounded: error <= 0.05 mm)."""
+    mm = np.asarray(mm, np.float32)
+    if not np.isfinite(mm).all() or mm.min(initial=0) < HEIGHT_LIMITS_MM[0] or mm.max(initial=0) > HEIGHT_LIMITS_MM[1]:
+        raise ValueError(f"heights must be finite and within {HEIGHT_LIMITS_MM} mm")
+    return np.rint(mm / np.float32(HEIGHT_STEP_MM)).astype(np.int16)
+
+
+def read_heights(f: h5py.File, rows) -> np.ndarray:
+    """Heights (mm, float32) of frame row(s) ``rows`` (an int, a slice or sorted indices)."""
+    return f["frames/height"][rows].astype(np.float32) * np.float32(HEIGHT_STEP_MM)
+
+
+def clean_stale_temp(target: Path) -> None:
+    """Remove the temp file an interrupted run left beside ``target``, saying so."""
+    tmp = target.with_name(f".{target.name}.tmp")
+    if tmp.exists():
+        size = tmp.stat().st_size
+        tmp.unlink()
+        print(f"removed stale temp file {tmp} ({size / 1e6:.1f} MB) left by an interrupted run", file=sys.stderr)
+
+
+def converted_layout(h: int, w: int) -> dict[str, tuple[tuple, Any]]:
+    """Datasets of a converted file: name -> (per-row shape, dtype)."""
+    out: dict[str, tuple[tuple, Any]] = {
+        "frames/height": ((h, w), np.int16), "frames/robot_mask": ((h, w), np.uint8),
+        "frames/robot": ((3,), np.float32), "frames/robot_flag": ((), np.int8),
+        "frames/obstacles": ((MAX_OBSTACLES, 2), np.float32), "frames/n_obstacles": ((), np.int8),
+        "frames/trial": ((), np.int32), "frames/raw_index": ((), np.int32), "frames/sha256": ((), "S64"),
+        "samples/state_frame": ((), np.int64), "samples/next_frame": ((), np.int64),
+        "samples/action": ((3, h, w), np.uint8), "samples/action_id": ((), np.int64),
+        "samples/action_pose": ((3,), np.float32),
+    }
+    out.update({f"samples/{k}": ((), np.int32) for k in ("trial", "step", "sub")})
+    out.update({f"samples/{k}": ((), np.float32) for k in ("slope_deg", "orientation_deg")})
+    return out
+
+
+def augmented_layout(h: int, w: int) -> dict[str, tuple[tuple, Any]]:
+    """Datasets of an augmented file: references to the source's samples plus the stamps."""
+    return {"samples/source_sample": ((), np.int64), "samples/stamp": ((h, w), np.int16),
+            "samples/obstacles": ((MAX_OBSTACLES, 2), np.float32), "samples/n_obstacles": ((), np.int8)}
+
+
+_HEIGHT_COLUMNS = {"height_mm": "height", "stamp_mm": "stamp"}  # given in mm, stored as int16 steps
 
 
 class H5Writer:
-    """Appends frames and samples; ``close(commit=True)`` renames the temp file onto the target."""
+    """Appends rows to the datasets of ``layout``; ``close(commit=True)`` renames the temp file onto
+    the target. Image datasets are chunked per row and compressed; heights are int16 steps."""
 
-    def __init__(self, target: str | os.PathLike, res: tuple[int, int], compression: str | None):
+    def __init__(self, target: str | os.PathLike, res: tuple[int, int], compression: str | None, layout=converted_layout):
         self.target = Path(target)
         self.target.parent.mkdir(parents=True, exist_ok=True)
+        clean_stale_temp(self.target)
         self.tmp = self.target.with_name(f".{self.target.name}.tmp")
-        self.tmp.unlink(missing_ok=True)
         # libver 'earliest' + no times: the same input gives the same bytes
         self.f = h5py.File(self.tmp, "w", libver="earliest", track_order=False)
-        h, w = res
-        comp: dict[str, Any] = {}
-        if compression == "lzf":
-            comp = {"compression": "lzf"}
-        elif compression and compression.startswith("gzip"):
+        comp: dict[str, Any] = {"compression": "lzf"}
+        if compression is None:
+            comp = {}
+        elif compression.startswith("gzip"):
             comp = {"compression": "gzip", "compression_opts": int(compression[4:] or 4)}
-        self.comp = comp
         self.ds: dict[str, h5py.Dataset] = {}
-        self._mk("frames/height_mm", (h, w), np.float32, comp, shuffle=bool(comp))
-        self._mk("frames/robot_mask", (h, w), np.uint8, comp or {"compression": "lzf"})
-        self._mk("frames/robot", (3,), np.float32)
-        self._mk("frames/obstacles", (MAX_OBSTACLES, 2), np.float32)
-        self._mk("frames/n_obstacles", (), np.int8)
-        self._mk("frames/trial", (), np.int32)
-        self._mk("frames/raw_index", (), np.int32)
-        self._mk("frames/sha256", (), "S64")
-        self._mk("samples/state_frame", (), np.int64)
-        self._mk("samples/next_frame", (), np.int64)
-        self._mk("samples/action", (3, h, w), np.uint8, comp or {"compression": "lzf"})
-        self._mk("samples/action_id", (), np.int64)
-        self._mk("samples/action_pose", (3,), np.float32)
-        for k in ("trial", "step", "sub"):
-            self._mk(f"samples/{k}", (), np.int32)
-        for k in ("slope_deg", "orientation_deg"):
-            self._mk(f"samples/{k}", (), np.float32)
+        for name, (shape, dtype) in layout(*res).items():
+            self._mk(name, shape, dtype, comp)
         self.n_frames = 0
         self.n_samples = 0
 
-    def _mk(self, name: str, shape: tuple, dtype, comp: dict | None = None, shuffle: bool = False) -> None:
+    def _mk(self, name: str, shape: tuple, dtype, comp: dict) -> None:
         image = len(shape) >= 2 and shape[-1] > 8
         chunks = (1, *shape) if image else (4096, *shape)
         self.ds[name] = self.f.create_dataset(
-            name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=chunks,
-            track_times=False, shuffle=shuffle, **((comp or {}) if image else {}))
+            name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=chunks, track_times=False,
+            **({**comp, "shuffle": bool(comp) and np.dtype(dtype).itemsize > 1} if image else {}))
 
-    def _append(self, name: str, arr) -> None:
-        d = self.ds[name]
-        arr = np.asarray(arr, dtype=d.dtype)
-        n = d.shape[0]
-        d.resize(n + arr.shape[0], axis=0)
-        d[n:] = arr
+    def _append(self, group: str, cols: dict[str, np.ndarray]) -> None:
+        for k, v in cols.items():
+            if k in _HEIGHT_COLUMNS:
+                k, v = _HEIGHT_COLUMNS[k], encode_heights(v)
+            d = self.ds[f"{group}/{k}"]
+            arr = np.asarray(v, dtype=d.dtype)
+            n = d.shape[0]
+            d.resize(n + arr.shape[0], axis=0)
+            d[n:] = arr
 
     def add_frames(self, cols: dict[str, np.ndarray]) -> int:
-        """Append a block of frames; returns the first new frame row."""
+        """Append a block of frames (heights as ``height_mm``, in mm); returns the first new frame row."""
         first = self.n_frames
-        for k, v in cols.items():
-            self._append(f"frames/{k}", v)
+        self._append("frames", cols)
         self.n_frames += len(cols["trial"])
         return first
 
     def add_samples(self, cols: dict[str, np.ndarray]) -> int:
         first = self.n_samples
-        for k, v in cols.items():
-            self._append(f"samples/{k}", v)
-        self.n_samples += len(cols["trial"])
+        self._append("samples", cols)
+        self.n_samples += len(next(iter(cols.values())))
         return first
 
     def finish(self, trials: list[dict], splits: dict[str, np.ndarray], attrs: dict[str, Any]) -> None:
@@ -136,3 +175,67 @@ def read_attr(f: h5py.File, key: str):
         except json.JSONDecodeError:
             return s
     return v
+
+
+def source_fingerprint(f: h5py.File) -> str:
+    """What an augmented file checks its source against: the trials' checksums and the frame count."""
+    h = hashlib.sha256(str(int(f.attrs["n_frames"])).encode())
+    for s in f["trials/sha256"][()]:
+        h.update(bytes(s))
+    return h.hexdigest()
+
+
+class SampleReader:
+    """Samples of a converted file, or of an augmented one (``/samples/source_sample`` rows of the
+    source file named by the ``augmented_from`` attribute, plus ``/samples/stamp``: the obstacles'
+    height added to both frames, in HEIGHT_STEP_MM). Open one per process."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        self.f = h5py.File(self.path, "r")
+        self.src = self.f
+        if "augmented_from" in self.f.attrs:
+            src_path = self.path.parent / str(read_attr(self.f, "augmented_from"))
+            try:
+                self.src = h5py.File(src_path, "r")
+            except OSError as e:
+                raise OSError(f"{self.path}: its source {src_path} cannot be opened ({e}); rerun convert and augment") from None
+            if source_fingerprint(self.src) != read_attr(self.f, "source_fingerprint"):
+                raise ValueError(f"{self.path}: its source {src_path} has changed since augmentation; rerun augment")
+            self.source_sample = self.f["samples/source_sample"][()]
+        else:
+            self.source_sample = None
+
+    def _row(self, n: int) -> int:
+        return int(self.source_sample[n]) if self.source_sample is not None else n
+
+    def frames(self, n: int) -> tuple[int, int]:
+        """Rows of I_t and I_{t+1} in the source's /frames."""
+        m = self._row(n)
+        return int(self.src["samples/state_frame"][m]), int(self.src["samples/next_frame"][m])
+
+    def heights(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """(I_t, I_{t+1}) in mm."""
+        a, b = self.frames(n)
+        s, t = read_heights(self.src, a), read_heights(self.src, b)
+        if self.source_sample is not None:
+            stamp = self.f["samples/stamp"][n].astype(np.float32) * np.float32(HEIGHT_STEP_MM)
+            s, t = s + stamp, t + stamp
+        return s, t
+
+    def action(self, n: int) -> np.ndarray:
+        return self.src["samples/action"][self._row(n)]
+
+    def robot_mask(self, n: int) -> np.ndarray:
+        return self.src["frames/robot_mask"][self.frames(n)[0]]
+
+    def obstacles(self, n: int) -> np.ndarray:
+        """Obstacle centres in I_t (mm; NaN padded): the inserted ones for an augmented file."""
+        if self.source_sample is not None:
+            return self.f["samples/obstacles"][n]
+        return self.src["frames/obstacles"][self.frames(n)[0]]
+
+    def close(self) -> None:
+        if self.src is not self.f:
+            self.src.close()
+        self.f.close()

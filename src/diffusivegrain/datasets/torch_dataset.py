@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from .h5io import SCHEMA_VERSION
+from .h5io import SCHEMA_VERSION, SampleReader
 
 
 def _norm(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -51,7 +51,7 @@ class DepthActionDataset(Dataset):
             if v != SCHEMA_VERSION:
                 raise ValueError(f"{self.path}: schema_version {v}, this reader needs {SCHEMA_VERSION}")
             if split is None:
-                self.indices = np.arange(f["samples/action_id"].shape[0], dtype=np.int64)
+                self.indices = np.arange(int(f.attrs["n_samples"]), dtype=np.int64)
             elif split in ("train", "val", "test"):
                 self.indices = f[f"splits/{split}"][()].astype(np.int64)
             else:
@@ -59,17 +59,21 @@ class DepthActionDataset(Dataset):
             self.state_range = tuple(map(float, f.attrs["state_range_mm"]))
             self.delta_range = tuple(map(float, f.attrs["delta_range_mm"]))
             self.mm_per_px = float(f.attrs["mm_per_px"])
-            self.state_frame = f["samples/state_frame"][()]
-            self.next_frame = f["samples/next_frame"][()]
-            self.action_id = f["samples/action_id"][()]
-        self._f: h5py.File | None = None
+        reader = SampleReader(self.path)
+        try:
+            self.action_id = reader.src["samples/action_id"][()]
+            if reader.source_sample is not None:
+                self.action_id = self.action_id[reader.source_sample]
+        finally:
+            reader.close()
+        self._f: SampleReader | None = None
 
     def normalizer_params(self) -> dict[str, tuple[float, float]]:
         return {"state_range_mm": self.state_range, "delta_range_mm": self.delta_range}
 
-    def _file(self) -> h5py.File:
+    def _file(self) -> SampleReader:
         if self._f is None:
-            self._f = h5py.File(self.path, "r")
+            self._f = SampleReader(self.path)
         return self._f
 
     def __getstate__(self):
@@ -93,11 +97,8 @@ class DepthActionDataset(Dataset):
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         n = int(self.indices[i])
         f = self._file()
-        a, b = int(self.state_frame[n]), int(self.next_frame[n])
-        h = f["frames/height_mm"]
-        s_mm = h[a]
-        n_mm = h[b]
-        act = f["samples/action"][n]
+        s_mm, n_mm = f.heights(n)
+        act = f.action(n)
         item = {
             "state": torch.from_numpy(self._state_n(s_mm)[None]),
             "action": torch.from_numpy((act.astype(np.float32) / np.float32(127.5)) - np.float32(1.0)),
@@ -108,7 +109,7 @@ class DepthActionDataset(Dataset):
         if self.with_mm:
             item["state_mm"] = torch.from_numpy(np.ascontiguousarray(s_mm)[None])
             item["next_state_mm"] = torch.from_numpy(np.ascontiguousarray(n_mm)[None])
-            item["robot_mask"] = torch.from_numpy(f["frames/robot_mask"][a][None].astype(bool))
+            item["robot_mask"] = torch.from_numpy(f.robot_mask(n)[None].astype(bool))
         return item
 
     def close(self) -> None:

@@ -5,8 +5,9 @@ labels come from images, as they must on the real rig.
 
 Heights are split against a local sand level (a grey opening wider than any obstacle):
 - robot: the chassis rises >= ``robot_min_mm`` above the sand; its pixel set is everything raised
-  >= ``body_min_mm`` within ``robot_pad_mm`` of the chassis (legs included). The heading points from
-  the chassis centroid to the raised electronics block at its front.
+  >= ``body_min_mm`` within ``robot_pad_mm`` of the chassis (legs included). Of the chassis
+  rectangle's four axis directions, the heading is the one with the raised electronics block ahead
+  (``robot_headings`` keeps all four with their scores, for tracking through a trial).
 - manipulator: the same height classes, when the chassis-level body is a bar rather than a box;
   its pixels are excluded like the robot's.
 - obstacles: raised ``obstacle_min_mm`` .. ``body_min_mm`` with a peak of at least
@@ -32,16 +33,20 @@ class VisionConfig:
     robot_min_width_mm: float = 80.0
     obstacle_min_mm: float = 7.0
     obstacle_peak_mm: float = 12.0
+    obstacle_max_mm: float = 40.0  # the tallest obstacle (27 mm radius hemisphere) with sand piled on it
     obstacle_min_area_mm2: float = 450.0
     obstacle_split_mm: float = 22.0  # minimum distance between two obstacle peaks
     body_min_mm: float = 32.0
     robot_min_mm: float = 60.0
-    head_min_mm: float = 97.0
+    head_offset_mm: float = 33.0  # electronics block: centre ahead of the body centre, half sizes
+    head_half_length_mm: float = 15.0
+    head_half_width_mm: float = 25.0
     robot_pad_mm: float = 22.0
     leg_reject_mm: float = 21.0  # opening that strips legs from the chassis before fitting it
     max_obstacles: int = 5
     flank_slope: float = 0.9  # tan 42 deg: steeper than sand can rest
     flank_fraction: float = 0.08
+    flank_p90_slope: float = 0.7  # tan 35 deg: a segment's steepest tenth must exceed sand at rest
     body_rim_mm: float = 5.0
     border_mm: float = 30.0  # strip along the walls hidden by the rim's parallax
 
@@ -55,6 +60,8 @@ class SceneState:
     robot_mask: np.ndarray | None = None  # the paper's p_t, (H, W) bool
     body_mask: np.ndarray | None = None  # robot or manipulator pixels, (H, W) bool
     sand_level: np.ndarray | None = None
+    rel: np.ndarray | None = None  # height above the local sand level (mm)
+    robot_headings: list[tuple[float, float]] = field(default_factory=list)  # (phi, block score mm), best first
 
 
 def _body_seeds(height: np.ndarray, cfg: VisionConfig, mm_per_px: float) -> np.ndarray:
@@ -92,7 +99,7 @@ def detect(height: np.ndarray, grid: TankGrid, cfg: VisionConfig = VisionConfig(
     seeds = _body_seeds(height, cfg, mmpx)
     base = sand_level(height, grid, cfg, seeds)
     rel = height - base
-    state = SceneState(sand_level=base)
+    state = SceneState(sand_level=base, rel=rel)
     body_mask = np.zeros(height.shape, bool)
     robot_mask = np.zeros(height.shape, bool)
     if seeds.any():
@@ -111,37 +118,45 @@ def detect(height: np.ndarray, grid: TankGrid, cfg: VisionConfig = VisionConfig(
             chassis = lab == best[1]
             grow = cv2.dilate(chassis.astype(np.uint8), kpad) > 0
             robot_mask = grow & body_mask
-            state.robot = _robot_pose(chassis, rel, grid, cfg)
+            x, y, cands = _robot_pose(chassis, height, grid, cfg)
+            state.robot = (x, y, cands[0][0])
+            state.robot_headings = cands
     state.robot_mask = robot_mask
     state.body_mask = body_mask
     state.obstacles = _obstacles(rel, body_mask, grid, cfg)
     return state
 
 
-def _robot_pose(chassis: np.ndarray, rel: np.ndarray, grid: TankGrid, cfg: VisionConfig):
-    """Centre and heading of the chassis rectangle; the raised front block picks which of the
-    rectangle's four axis directions is forward."""
-    k = max(int(round(cfg.leg_reject_mm / grid.mm_per_px)) | 1, 3)
+def _robot_pose(chassis: np.ndarray, height: np.ndarray, grid: TankGrid, cfg: VisionConfig):
+    """Centre of the chassis and its four axis directions, each scored by the electronics block:
+    mean height in the box where the block sits if that axis is forward, above the chassis top.
+    Scores use the absolute heights on the chassis, so a wrong sand level cannot flip them.
+    Returns (x mm, y mm, [(phi, score mm), ...] best first)."""
+    mmpx = grid.mm_per_px
+    k = max(int(round(cfg.leg_reject_mm / mmpx)) | 1, 3)
     comp = cv2.morphologyEx(chassis.astype(np.uint8), cv2.MORPH_OPEN, np.ones((k, k), np.uint8))
     if not comp.any():
         comp = chassis.astype(np.uint8)
     cnts, _ = cv2.findContours(comp, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    (_, _), (w, h), ang = cv2.minAreaRect(max(cnts, key=cv2.contourArea))
+    (_, _), (_, _), ang = cv2.minAreaRect(max(cnts, key=cv2.contourArea))
     ys, xs = np.nonzero(comp)
     cx, cy = float(xs.mean()), float(ys.mean())
-    head = chassis & (rel >= cfg.head_min_mm)
-    if head.sum() >= 10:
-        hy, hx = np.nonzero(head)
-        fwd = np.array([hx.mean() - cx, hy.mean() - cy])
-    else:  # no front block visible: take the long side, sign unknown
-        fwd = np.array([math.cos(math.radians(ang)), math.sin(math.radians(ang))])
-        if w < h:
-            fwd = np.array([-fwd[1], fwd[0]])
-    cands = [np.array([math.cos(a), math.sin(a)]) for a in np.radians(ang + 90.0 * np.arange(4))]
-    ax = max(cands, key=lambda c: float(c @ fwd))
+    top = float(np.median(height[ys, xs]))
+    # pixels of the chassis' bounding box, in mm from its centre (image axes: rows run down-slope)
+    r0, r1, c0, c1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
+    dy, dx = np.mgrid[r0:r1, c0:c1].astype(np.float32)
+    dx, dy = (dx - cx) * mmpx, (dy - cy) * mmpx
+    sub = height[r0:r1, c0:c1]
+    cands = []
+    for a in np.radians(ang + 90.0 * np.arange(4)):
+        along = dx * math.cos(a) + dy * math.sin(a)
+        across = -dx * math.sin(a) + dy * math.cos(a)
+        box = (np.abs(along - cfg.head_offset_mm) <= cfg.head_half_length_mm) & (np.abs(across) <= cfg.head_half_width_mm)
+        score = float(sub[box].mean()) - top if box.any() else 0.0
+        cands.append((math.atan2(-math.sin(a), math.cos(a)), score))
+    cands.sort(key=lambda c: -c[1])
     x_mm, y_mm = grid.to_mm(cx, cy)
-    phi = math.atan2(-ax[1], ax[0])  # image rows run down-slope
-    return float(x_mm), float(y_mm), phi
+    return float(x_mm), float(y_mm), cands
 
 
 def _wall_ridge(stat: np.ndarray, comp: np.ndarray, shape: tuple[int, int], b: int) -> bool:
@@ -173,7 +188,8 @@ def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: Visi
     sm = cv2.GaussianBlur(rel.astype(np.float32), (0, 0), 1.5)
     gx = cv2.Sobel(sm, cv2.CV_32F, 1, 0, ksize=3) / (8 * mmpx)
     gy = cv2.Sobel(sm, cv2.CV_32F, 0, 1, ksize=3) / (8 * mmpx)
-    steep = np.hypot(gx, gy) >= cfg.flank_slope
+    grad = np.hypot(gx, gy)
+    steep = grad >= cfg.flank_slope
     keep = np.zeros(n, bool)
     for i in range(1, n):
         if stats[i, cv2.CC_STAT_AREA] * mmpx**2 >= cfg.obstacle_min_area_mm2:
@@ -199,6 +215,9 @@ def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: Visi
         seg = (markers == m) & mask
         area = seg.sum() * mmpx**2
         if area < cfg.obstacle_min_area_mm2 * 0.5:
+            continue
+        # taller than any obstacle: a body part outside the body mask; no steep flank: sand
+        if rel[seg].max() > cfg.obstacle_max_mm or np.percentile(grad[seg], 90) < cfg.flank_p90_slope:
             continue
         ys, xs = np.nonzero(seg)
         w = rel[ys, xs].astype(np.float64)
