@@ -158,10 +158,11 @@ def augment_file(source: str | Path, out: str | Path, cfg: AugmentConfig) -> dic
         shape = tuple(int(v) for v in f.attrs["resolution"])
         grid = TankGrid(shape[1], tuple(map(float, f.attrs["tank_mm"])))
         n = f["samples/action_id"].shape[0]
-        writer = H5Writer(out, shape, cfg.compression, layout=augmented_layout)
+        writer = None
         ok = False
         counts = []
         try:
+            writer = H5Writer(out, shape, cfg.compression, layout=augmented_layout)
             S = {k: f[f"samples/{k}"] for k in ("state_frame", "next_frame")}
             F = {k: f[f"frames/{k}"] for k in ("robot_mask", "robot")}
             for i in range(n):
@@ -190,7 +191,8 @@ def augment_file(source: str | Path, out: str | Path, cfg: AugmentConfig) -> dic
             writer.finish(trials, splits, attrs)
             ok = True
         finally:
-            writer.close(commit=ok)
+            if writer is not None:
+                writer.close(commit=ok)
     c = np.asarray(counts)
     return {"n_samples": int(n), "obstacles_mean": float(c.mean()) if n else 0.0,
             "obstacles_min": int(c.min()) if n else 0, "obstacles_max": int(c.max()) if n else 0}

@@ -302,10 +302,11 @@ def convert_dataset(raw_root: str | Path, out_path: str | Path, dataset: str, cf
     if pre_bad and not cfg.skip_bad:
         raise pre_bad[0]
     grid = TankGrid(cfg.resolution)
-    writer = H5Writer(out_path, grid.shape, cfg.compression)
+    writer = None
     ok = False
     own_pool = None
     try:
+        writer = H5Writer(out_path, grid.shape, cfg.compression)
         if pool is None and cfg.workers > 1 and len(jobs) > 1:
             own_pool = pool = mp.get_context("fork").Pool(cfg.workers, initializer=pool_worker_start)
         results = pool.imap(_worker, [j for j in jobs if j[0].is_dir()]) if pool is not None \
@@ -364,7 +365,8 @@ def convert_dataset(raw_root: str | Path, out_path: str | Path, dataset: str, cf
         res.timing = timing
         ok = True
     finally:
-        writer.close(commit=ok)
+        if writer is not None:
+            writer.close(commit=ok)
         if own_pool is not None:
             own_pool.terminate()
             own_pool.join()

@@ -106,8 +106,12 @@ class H5Writer:
         elif compression.startswith("gzip"):
             comp = {"compression": "gzip", "compression_opts": int(compression[4:] or 4)}
         self.ds: dict[str, h5py.Dataset] = {}
-        for name, (shape, dtype) in layout(*res).items():
-            self._mk(name, shape, dtype, comp)
+        try:
+            for name, (shape, dtype) in layout(*res).items():
+                self._mk(name, shape, dtype, comp)
+        except BaseException:
+            self.close(commit=False)
+            raise
         self.n_frames = 0
         self.n_samples = 0
 
