@@ -88,6 +88,11 @@ def sand_level(height: np.ndarray, grid: TankGrid, cfg: VisionConfig = VisionCon
         filled = cv2.inpaint(small, hole_s, 3, cv2.INPAINT_TELEA)
         filled = cv2.resize(filled, (z.shape[1], z.shape[0]), interpolation=cv2.INTER_LINEAR)
         z = np.where(hole > 0, filled, z)
+    # the wall strip (rim parallax, unfilled depth holes far below the sand) must not pull the
+    # opening down: it takes the values just inside it
+    b = int(round(cfg.border_mm / mmpx))
+    if 0 < b < min(z.shape) // 2:
+        z = cv2.copyMakeBorder(z[b:-b, b:-b], b, b, b, b, cv2.BORDER_REPLICATE)
     k = int(round(cfg.sand_window_mm / mmpx)) | 1
     base = cv2.morphologyEx(z, cv2.MORPH_OPEN, np.ones((k, k), np.uint8))
     return cv2.blur(base, (k // 2 | 1, k // 2 | 1))
@@ -102,10 +107,12 @@ def detect(height: np.ndarray, grid: TankGrid, cfg: VisionConfig = VisionConfig(
     state = SceneState(sand_level=base, rel=rel)
     body_mask = np.zeros(height.shape, bool)
     robot_mask = np.zeros(height.shape, bool)
+    body_zone = body_mask  # within robot_pad_mm of a body's top: legs and the sand they throw
     if seeds.any():
         pad = int(round(cfg.robot_pad_mm / mmpx))
         kpad = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * pad + 1, 2 * pad + 1))
-        body_mask = (cv2.dilate(seeds, kpad) > 0) & (rel >= cfg.body_min_mm)
+        body_zone = cv2.dilate(seeds, kpad) > 0
+        body_mask = body_zone & (rel >= cfg.body_min_mm)
         n, lab, stats, _ = cv2.connectedComponentsWithStats(seeds, connectivity=8)
         best = None
         for i in range(1, n):
@@ -123,7 +130,7 @@ def detect(height: np.ndarray, grid: TankGrid, cfg: VisionConfig = VisionConfig(
             state.robot_headings = cands
     state.robot_mask = robot_mask
     state.body_mask = body_mask
-    state.obstacles = _obstacles(rel, body_mask, grid, cfg)
+    state.obstacles = _obstacles(rel, body_zone | body_mask, grid, cfg)
     return state
 
 
@@ -189,14 +196,12 @@ def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: Visi
     gx = cv2.Sobel(sm, cv2.CV_32F, 1, 0, ksize=3) / (8 * mmpx)
     gy = cv2.Sobel(sm, cv2.CV_32F, 0, 1, ksize=3) / (8 * mmpx)
     grad = np.hypot(gx, gy)
-    steep = grad >= cfg.flank_slope
     keep = np.zeros(n, bool)
     for i in range(1, n):
         if stats[i, cv2.CC_STAT_AREA] * mmpx**2 >= cfg.obstacle_min_area_mm2:
             if _wall_ridge(stats[i], lab == i, rel.shape, b):
                 continue
-            comp = lab == i
-            keep[i] = rel[comp].max() >= cfg.obstacle_peak_mm and steep[comp].mean() >= cfg.flank_fraction
+            keep[i] = rel[lab == i].max() >= cfg.obstacle_peak_mm
     mask = keep[lab]
     if not mask.any():
         return []
@@ -213,13 +218,18 @@ def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: Visi
     found = []
     for m in range(1, n_m):
         seg = (markers == m) & mask
-        area = seg.sum() * mmpx**2
+        peak = float(rel[seg].max()) if seg.any() else 0.0
+        # the core above half the peak: the obstacle without the sand mound it may sit in
+        core = seg & (rel >= 0.5 * peak)
+        area = core.sum() * mmpx**2
         if area < cfg.obstacle_min_area_mm2 * 0.5:
             continue
         # taller than any obstacle: a body part outside the body mask; no steep flank: sand
-        if rel[seg].max() > cfg.obstacle_max_mm or np.percentile(grad[seg], 90) < cfg.flank_p90_slope:
+        flank = grad[cv2.dilate(core.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0]
+        if peak > cfg.obstacle_max_mm or (flank >= cfg.flank_slope).mean() < cfg.flank_fraction \
+                or np.percentile(flank, 90) < cfg.flank_p90_slope:
             continue
-        ys, xs = np.nonzero(seg)
+        ys, xs = np.nonzero(core)
         w = rel[ys, xs].astype(np.float64)
         x_mm, y_mm = grid.to_mm(np.average(xs, weights=w), np.average(ys, weights=w))
         found.append((float(area), float(x_mm), float(y_mm)))
