@@ -1,13 +1,16 @@
-"""Conversion speed (frames/s) side by side with plain PNG decoding of the same frames.
+"""Conversion speed side by side with plain PNG decoding of the same frames, and the HDF5 storage.
 
-    .venv/bin/python benchmarks/bench_convert.py --raw raw --res 400 [--workers 2] [--quick]
+    .venv/bin/python benchmarks/bench_convert.py --raw raw --res 400 --pairs consecutive [--workers 2] [--trials 6]
 
 Decode alone = read + cv2.imdecode of every frame the conversion reads, in the same number of
-processes. Also measures the compression options on the converted frames (size, write, read).
+processes, timed just before the conversion. Storage: the converted file (int16 heights at
+0.1 mm) beside the same heights written as float32, both with the chosen compression, with the
+time to load one frame's heights from each.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing as mp
 import os
 import tempfile
@@ -20,15 +23,26 @@ import numpy as np
 
 from diffusivegrain.datasets import ConvertConfig, convert_dataset
 from diffusivegrain.datasets.convert import _frame_pairs, trial_paths
+from diffusivegrain.datasets.h5io import read_heights
 from diffusivegrain.raw import RawTrial
 
 
-def _decode_trial(path: Path) -> int:
+def _decode_trial(job: tuple[Path, str]) -> int:
+    path, pairs = job
     t = RawTrial(path)
-    used = sorted({f for _, _, a, b in _frame_pairs(t, "action") for f in (a, b)})
+    used = sorted({f for _, _, a, b in _frame_pairs(t, pairs) for f in (a, b)})
     for i in used:
         cv2.imdecode(np.frombuffer(t.frame_path(i).read_bytes(), np.uint8), cv2.IMREAD_UNCHANGED)
     return len(used)
+
+
+def _load_ms(path: Path, dataset: str, reader) -> float:
+    with h5py.File(path, "r") as f:
+        n = f[dataset].shape[0]
+        t0 = time.perf_counter()
+        for i in range(n):
+            reader(f, i)
+        return 1e3 * (time.perf_counter() - t0) / n
 
 
 def main() -> None:
@@ -36,44 +50,53 @@ def main() -> None:
     ap.add_argument("--raw", default="raw")
     ap.add_argument("--dataset", default="robot")
     ap.add_argument("--res", type=int, default=400)
+    ap.add_argument("--pairs", default="consecutive", choices=("action", "consecutive"))
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--quick", action="store_true", help="first 6 trials only")
+    ap.add_argument("--compression", default="lzf")
+    ap.add_argument("--trials", type=int, default=6, help="first N trials of the dataset (0: all)")
     a = ap.parse_args()
+    cv2.setNumThreads(1)
     paths = [p for _, p in trial_paths(Path(a.raw), a.dataset)]
-    if a.quick:
-        paths = paths[:6]
-    with mp.get_context("fork").Pool(a.workers) as pool:
-        pool.map(abs, range(a.workers))  # warm
-        t0 = time.perf_counter()
-        n = sum(pool.map(_decode_trial, paths, chunksize=1))
-        t_dec = time.perf_counter() - t0
-    print(f"PNG decode alone: {n} frames in {t_dec:.2f} s = {n / t_dec:.1f} frames/s ({a.workers} processes)")
+    if a.trials:
+        paths = paths[:a.trials]
+    comp = None if a.compression == "none" else a.compression
     with tempfile.TemporaryDirectory() as d:
         raw = Path(d) / "raw"
-        raw.mkdir()
-        (raw / a.dataset).mkdir()
+        (raw / a.dataset).mkdir(parents=True)
         for p in paths:
             os.symlink(p.resolve(), raw / a.dataset / p.name)
-        import json
         (raw / "manifest.json").write_text(json.dumps({"protocols": {a.dataset: [p.name for p in paths]}}))
-        rows = {}
-        for comp in ("lzf", None, "gzip1"):
-            cfg = ConvertConfig(resolution=a.res, workers=a.workers, compression=comp)
-            out = Path(d) / f"{comp}.h5"
-            r = convert_dataset(raw, out, a.dataset, cfg)
-            with h5py.File(out) as f:
-                h = f["frames/height_mm"]
-                t0 = time.perf_counter()
-                for i in range(h.shape[0]):
-                    h[i]
-                t_read = (time.perf_counter() - t0) / h.shape[0]
-            rows[comp or "none"] = (r.n_frames / r.seconds, out.stat().st_size / 1e6, t_read * 1e3, r.timing)
-            print(f"convert ({comp or 'none'}): {r.n_frames} frames in {r.seconds:.2f} s = {r.n_frames / r.seconds:.1f} "
-                  f"frames/s = {t_dec / r.seconds:.2f}x decode speed; file {out.stat().st_size / 1e6:.1f} MB, "
-                  f"frame read {t_read * 1e3:.2f} ms; per-frame (one process) "
-                  + ", ".join(f"{k} {1e3 * v / r.n_frames:.1f} ms" for k, v in r.timing.items()))
-    print(f"ratio convert/decode time (lzf): {n / t_dec / rows['lzf'][0]:.2f}x  (goal <= 2x); "
-          f"frames/s {rows['lzf'][0]:.1f} (goal >= 200 at 400x400)")
+        with mp.get_context("fork").Pool(a.workers) as pool:
+            pool.map(abs, range(a.workers))  # warm
+            t0 = time.perf_counter()
+            n = sum(pool.map(_decode_trial, [(p, a.pairs) for p in paths], chunksize=1))
+            t_dec = time.perf_counter() - t0
+        cfg = ConvertConfig(resolution=a.res, workers=a.workers, compression=comp, pairs=a.pairs)
+        out = Path(d) / "converted.h5"
+        r = convert_dataset(raw, out, a.dataset, cfg)
+        # the same heights as float32, for the storage comparison
+        f32 = Path(d) / "float32.h5"
+        with h5py.File(out, "r") as f, h5py.File(f32, "w") as g:
+            h = f["frames/height"]
+            kw = {"compression": comp, "shuffle": True} if comp else {}
+            ds = g.create_dataset("height_mm", shape=h.shape, dtype=np.float32, chunks=(1, *h.shape[1:]), **kw)
+            for i in range(h.shape[0]):
+                ds[i] = read_heights(f, i)
+        ms_i16 = _load_ms(out, "frames/height", read_heights)
+        ms_f32 = _load_ms(f32, "height_mm", lambda f, i: f["height_mm"][i])
+        size_i16 = out.stat().st_size
+        with h5py.File(out, "r") as f:
+            heights_i16 = f["frames/height"].id.get_storage_size()
+        size_f32 = f32.stat().st_size
+    fps = r.n_frames / r.seconds
+    print(f"{a.dataset}, {len(paths)} trials, {a.res} px, pairs {a.pairs}, {a.workers} processes, compression {a.compression}")
+    print(f"PNG decode alone: {n} frames in {t_dec:.2f} s = {n / t_dec:.1f} frames/s")
+    print(f"convert:          {r.n_frames} frames in {r.seconds:.2f} s = {fps:.1f} frames/s; "
+          f"convert/decode time {r.seconds / t_dec:.2f}x (goal <= 2x)")
+    print("  per frame, summed over processes: " + ", ".join(f"{k} {1e3 * v / r.n_frames:.1f} ms" for k, v in r.timing.items()))
+    print(f"storage: file {size_i16 / 1e6:.1f} MB = {size_i16 / r.n_frames / 1e3:.1f} kB/frame "
+          f"(heights int16 {heights_i16 / 1e6:.1f} MB vs float32 {size_f32 / 1e6:.1f} MB, {size_f32 / max(heights_i16, 1):.2f}x); "
+          f"load one frame's heights: int16 {ms_i16:.2f} ms, float32 {ms_f32:.2f} ms")
 
 
 if __name__ == "__main__":

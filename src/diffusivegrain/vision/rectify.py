@@ -34,20 +34,30 @@ def fill_invalid_farthest(depth: np.ndarray, max_iters: int = 12) -> np.ndarray:
 
 
 class _Projector:
-    """Per (calibration, grid) constants: the tank ROI in the image and the grid's camera-frame terms."""
+    """Per (calibration, grid) constants: the tank ROI in the image and the grid's camera-frame terms.
+
+    A grid point (X, Y) at height Z sits at camera coordinates p = base + c Z, so its pixel is
+    u = (fx p_x) / p_z + cx, v = (fy p_y) / p_z + cy, and the depth read there gives the tank height
+    Z' = zc k + T[2, 3] with k = (T[2, 0] p_x + T[2, 1] p_y) / p_z + T[2, 2]. The terms that do not
+    depend on Z are computed once here."""
 
     def __init__(self, calib: CameraCalibration, grid: TankGrid):
         X, Y = grid.xy_mm()
         Tinv = np.linalg.inv(calib.T)
-        self.fx, self.fy, self.cx, self.cy = (np.float32(v) for v in (calib.fx, calib.fy, calib.cx, calib.cy))
-        # camera coordinates of (X, Y, Z): p_k = base_k + c_k * Z
-        self.base = [(Tinv[k, 0] * X + Tinv[k, 1] * Y + Tinv[k, 3]).astype(np.float32) for k in range(3)]
-        self.c = [np.float32(Tinv[k, 2]) for k in range(3)]
-        self.t2 = [np.float32(v) for v in calib.T[2]]
+        t2 = calib.T[2]
+        base = [(Tinv[k, 0] * X + Tinv[k, 1] * Y + Tinv[k, 3]).astype(np.float32) for k in range(3)]
+        c = [float(Tinv[k, 2]) for k in range(3)]
+        self.fx, self.fy, self.cx, self.cy = calib.fx, calib.fy, calib.cx, calib.cy
+        self.base2, self.c2 = base[2], np.float32(c[2])
+        self.au = (np.float32(calib.fx) * base[0], np.float32(calib.fx * c[0]))  # fx p_x = au0 + au1 Z
+        self.av = (np.float32(calib.fy) * base[1], np.float32(calib.fy * c[1]))
+        self.ak = ((np.float32(t2[0]) * base[0] + np.float32(t2[1]) * base[1]).astype(np.float32),
+                   np.float32(t2[0] * c[0] + t2[1] * c[1]))
+        self.t22, self.t23 = np.float32(t2[2]), np.float32(t2[3])
         # ROI: image box covering the grid at every height in Z_RANGE_MM, plus a margin for hole filling
         us, vs = [], []
         for z in Z_RANGE_MM:
-            u, v = self._uv(np.float32(z))
+            u, v, _ = self._terms(np.float32(z), 0.0, 0.0)
             us += [u.min(), u.max()]
             vs += [v.min(), v.max()]
         m = 12
@@ -56,31 +66,26 @@ class _Projector:
         self.u1 = int(min(np.ceil(max(us)) + m + 1, calib.width))
         self.v1 = int(min(np.ceil(max(vs)) + m + 1, calib.height))
         self.scale = np.float32(calib.depth_scale_m * 1000.0)
-        u, v = self._uv(np.float32(0.0))
-        self.map0 = (u - self.u0, v - self.v0)
+        self.start = self._terms(np.float32(0.0), self.u0, self.v0)
 
-    def _uv(self, Z):
-        pz = self.base[2] + self.c[2] * Z
-        u = (self.fx * (self.base[0] + self.c[0] * Z) / pz + self.cx).astype(np.float32)
-        v = (self.fy * (self.base[1] + self.c[1] * Z) / pz + self.cy).astype(np.float32)
-        return u, v
+    def _terms(self, Z, u0: float, v0: float):
+        """ROI pixel (u, v) of every grid point at height Z (array or scalar) and its k."""
+        inv = 1.0 / (self.base2 + self.c2 * Z)
+        u = (self.au[0] + self.au[1] * Z) * inv + np.float32(self.cx - u0)
+        v = (self.av[0] + self.av[1] * Z) * inv + np.float32(self.cy - v0)
+        k = (self.ak[0] + self.ak[1] * Z) * inv + self.t22
+        return u.astype(np.float32, copy=False), v.astype(np.float32, copy=False), k.astype(np.float32, copy=False)
 
     def height(self, depth: np.ndarray, iterations: int) -> np.ndarray:
         roi = fill_invalid_farthest(depth[self.v0:self.v1, self.u0:self.u1])
         d_mm = roi.astype(np.float32) * self.scale
-        Z = None
+        u, v, k = self.start
         for it in range(iterations):
-            if it == 0:
-                u, v = self.map0
-            else:
-                u, v = self._uv(Z)
-                u -= self.u0
-                v -= self.v0
+            if it:
+                u, v, k = self._terms(Z, self.u0, self.v0)
             zc = cv2.remap(d_mm, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-            # tank z of the camera point (u, v, zc)
-            k = ((u + self.u0 - self.cx) / self.fx) * self.t2[0] + ((v + self.v0 - self.cy) / self.fy) * self.t2[1] + self.t2[2]
-            Z = zc * k + self.t2[3]
-        return Z.astype(np.float32)
+            Z = zc * k + self.t23
+        return Z.astype(np.float32, copy=False)
 
 
 @lru_cache(maxsize=16)
