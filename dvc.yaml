@@ -85,6 +85,7 @@ stages:
       - pipeline/train_robot.py
       - src/diffusivegrain/predictors
       - processed/robot_augmented.h5
+      - processed/robot.h5            # the augmented file's samples are references into it
     params:
       - train_robot
       - sizes.${size}.train_robot

@@ -6,10 +6,12 @@ import json
 import sys
 from pathlib import Path
 
+from diffusivegrain.capture import build_plan
 from diffusivegrain.config import load_params
 from diffusivegrain.datasets import ConvertConfig, ConvertError, convert_dataset
 from diffusivegrain.datasets.convert import HAS_OBSTACLES, KIND
 from diffusivegrain.datasets.figures import samples_figure
+from diffusivegrain.reporting import paper_reference
 from diffusivegrain.tracking import stage_run
 from diffusivegrain.utils.atomic import write_json_atomic
 from diffusivegrain.utils.process import sigterm_raises
@@ -31,12 +33,17 @@ def main(argv: list[str] | None = None) -> int:
     raw = Path(p.get("raw_dir") or params["capture"]["raw_dir"])
     out = Path(p.get("out_dir", "processed"))
     report_path = Path(p.get("report") or reports_dir(params) / "convert_report.json")
-    report = {"size": params["size"], "datasets": {}}
+    plan = build_plan(params["capture"]) if params["capture"].get("protocols") else {}
+    report = {"size": params["size"], "datasets": {},
+              "data": "SIMULATED: poses read from simulated depth images, compared against the simulator's ground "
+                      "truth (settled frames only); the paper reports no pose-error figures",
+              "paper_data": paper_reference()["data"]}
 
     def run(mlf):
         for name in p.get("datasets", ["manipulator", "robot", "experiment"]):
             r = convert_dataset(raw, out / f"{name}.h5", name, cfg, size=params["size"])
             s = r.summary()
+            s["planned_trials"] = len(plan[name]) if name in plan else None  # more than n_trials: a subset
             s["goals_met"] = goals_met(s["pose_errors"], has_robot=KIND[name] == "robot",
                                        has_obstacles=HAS_OBSTACLES[name])
             report["datasets"][name] = s

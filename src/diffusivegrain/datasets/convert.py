@@ -25,7 +25,7 @@ from ..raw import RawFormatError, RawTrial, load_manifest
 from ..raw.format import CALIBRATION_FILE, FRAMES_FILE, STEPS_FILE, TRIAL_FILE
 from ..vision import TankGrid, VisionConfig, detect, height_map
 from ..vision.evaluate import PoseErrors
-from ..vision.track import UNRESOLVED, TrackConfig, track_headings
+from ..vision.track import FLAG_NAMES, UNRESOLVED, TrackConfig, track_headings
 from ..geometry import ACTION_IDS
 from ..utils.process import pool_worker_start
 from .action_image import ActionImageSpec, action_image
@@ -261,9 +261,11 @@ class ConvertResult:
     errors: PoseErrors = field(default_factory=PoseErrors)
     seconds: float = 0.0
     timing: dict = field(default_factory=dict)
+    heading_flags: dict = field(default_factory=lambda: {k: 0 for k in FLAG_NAMES.values()})  # every frame
 
     def summary(self) -> dict:
         return {"dataset": self.dataset, "path": str(self.path), "n_trials": self.n_trials,
+                "heading_flags_all_frames": dict(self.heading_flags),
                 "n_frames": self.n_frames, "n_samples": self.n_samples, "split_samples": self.split_samples,
                 "split_trials": self.split_trials, "skipped": self.skipped, "seconds": round(self.seconds, 3),
                 "frames_per_s": round(self.n_frames / self.seconds, 2) if self.seconds else None,
@@ -334,6 +336,8 @@ def convert_dataset(raw_root: str | Path, out_path: str | Path, dataset: str, cf
             writer.add_samples({**sm, "trial": np.full(len(sm["step"]), t_index, np.int32)})
             sample_split += [split] * len(sm["step"])
             res.errors.merge(r["errors"])
+            for flag, count in zip(*np.unique(fr["robot_flag"], return_counts=True)):
+                res.heading_flags[FLAG_NAMES[int(flag)]] += int(count)
             for k in timing:
                 timing[k] += r["timing"][k]
         if not trials:
@@ -353,10 +357,11 @@ def convert_dataset(raw_root: str | Path, out_path: str | Path, dataset: str, cf
                       "grid": "row 0 = up-slope end, column 0 = tank x = 0"},
             "normalisation": "x_norm = 2 (x_mm - lo) / (hi - lo) - 1, clipped to [-1, 1]; state uses state_range_mm, "
                              "target (next - state) uses delta_range_mm",
-            "action_image": ActionImageSpec().to_dict(), "vision": asdict(VisionConfig()),
+            "action_image": ActionImageSpec().to_dict(), "vision": asdict(VisionConfig()), "track": asdict(cfg.track),
             "action_ids": ACTION_IDS, "compression": cfg.compression or "none",
-            "pose_source": "diffusivegrain.vision on the vision_px grid; robot actions placed at the image-derived "
-                           "robot pose of I_t, manipulator actions at gantry_xy_mm + orientation_deg",
+            "pose_source": "diffusivegrain.vision on the vision_px grid, robot heading tracked through each trial "
+                           "(frames/robot_flag); robot actions placed at the image-derived robot pose of I_t, "
+                           "manipulator actions at gantry_xy_mm + orientation_deg",
         }
         writer.finish(trials, splits, attrs)
         res.n_trials, res.n_frames, res.n_samples = len(trials), writer.n_frames, writer.n_samples
