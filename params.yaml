@@ -177,7 +177,7 @@ sizes:
     sim:
       frames_per_action: 10   # video-like sub-action frames: ~24k manipulator images (paper: 24,590)
     capture: {}
-    convert: {resolution: 400, pairs: consecutive}
+    convert: {resolution: 400, pairs: consecutive, compression: gzip1}   # 178 vs 226 kB/frame with lzf (bench_convert.py)
     augment: {}
     train_env: {}
     train_robot: {}

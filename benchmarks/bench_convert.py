@@ -78,7 +78,8 @@ def main() -> None:
         f32 = Path(d) / "float32.h5"
         with h5py.File(out, "r") as f, h5py.File(f32, "w") as g:
             h = f["frames/height"]
-            kw = {"compression": comp, "shuffle": True} if comp else {}
+            kw = {} if comp is None else {"compression": "lzf", "shuffle": True} if comp == "lzf" else \
+                {"compression": "gzip", "compression_opts": int(comp[4:] or 4), "shuffle": True}
             ds = g.create_dataset("height_mm", shape=h.shape, dtype=np.float32, chunks=(1, *h.shape[1:]), **kw)
             for i in range(h.shape[0]):
                 ds[i] = read_heights(f, i)
