@@ -1,8 +1,11 @@
 """Augmentation adds 1-5 obstacles away from the robot and its legs and keeps every label."""
 from __future__ import annotations
 
+import shutil
+
 import h5py
 import numpy as np
+import pytest
 
 from diffusivegrain.datasets import DepthActionDataset
 from diffusivegrain.datasets.augment import AugmentConfig, augment_file
@@ -38,3 +41,21 @@ def test_augment_keeps_labels(converted, tmp_path):
     assert (tmp_path / "again.h5").read_bytes() == dst.read_bytes()
     fig = augmentation_figure(src, dst, tmp_path / "fig.png", n=2)
     assert fig.stat().st_size > 1000
+
+
+def test_augmented_file_references_its_source(converted, tmp_path):
+    out, _ = converted
+    src = tmp_path / "robot.h5"
+    shutil.copy(out / "robot.h5", src)
+    dst = tmp_path / "aug" / "robot_augmented.h5"
+    augment_file(src, dst, AugmentConfig())
+    assert dst.stat().st_size < 0.5 * src.stat().st_size  # stamps and references, no copy of the frames
+    with h5py.File(dst) as g:
+        assert "frames" not in g and (g["samples/source_sample"][()] == np.arange(6)).all()
+    with h5py.File(src, "r+") as f:  # the source is converted again from other trials
+        f["trials/sha256"][0] = b"0" * 64
+    with pytest.raises(ValueError, match=r"robot\.h5 has changed since augmentation; rerun augment"):
+        DepthActionDataset(dst, split=None)
+    src.unlink()
+    with pytest.raises(OSError, match="cannot be opened"):
+        DepthActionDataset(dst, split=None)
