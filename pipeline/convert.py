@@ -9,7 +9,7 @@ from pathlib import Path
 from diffusivegrain.capture import build_plan
 from diffusivegrain.config import load_params
 from diffusivegrain.datasets import ConvertConfig, ConvertError, convert_dataset
-from diffusivegrain.datasets.convert import HAS_OBSTACLES, KIND
+from diffusivegrain.datasets.convert import DATASETS
 from diffusivegrain.datasets.figures import samples_figure
 from diffusivegrain.reporting import paper_reference
 from diffusivegrain.tracking import stage_run
@@ -44,8 +44,8 @@ def main(argv: list[str] | None = None) -> int:
             r = convert_dataset(raw, out / f"{name}.h5", name, cfg, size=params["size"])
             s = r.summary()
             s["planned_trials"] = len(plan[name]) if name in plan else None  # more than n_trials: a subset
-            s["goals_met"] = goals_met(s["pose_errors"], has_robot=KIND[name] == "robot",
-                                       has_obstacles=HAS_OBSTACLES[name])
+            s["goals_met"] = goals_met(s["pose_errors"], has_robot=DATASETS[name].kind == "robot",
+                                       has_obstacles=DATASETS[name].has_obstacles)
             report["datasets"][name] = s
             print(f"convert {name}: {r.n_trials} trials, {r.n_frames} frames, {r.n_samples} samples "
                   f"{s['split_samples']}, {s['frames_per_s']} frames/s, skipped {len(r.skipped)}")

@@ -31,9 +31,15 @@ from ..utils.process import pool_worker_start
 from .action_image import ActionImageSpec, action_image
 from .h5io import HEIGHT_STEP_MM, MAX_OBSTACLES, SCHEMA_VERSION, H5Writer
 
-DATASETS = ("manipulator", "robot", "experiment")
-KIND = {"manipulator": "manipulator", "robot": "robot", "experiment": "robot"}
-HAS_OBSTACLES = {"manipulator": True, "robot": False, "experiment": True}
+@dataclass(frozen=True)
+class DatasetSpec:
+    kind: str  # the trials' kind: manipulator | robot
+    has_obstacles: bool  # its trials place obstacles (pose goals on misses / false detections per true one)
+
+
+# one line per dataset (protocol of the same name in the capture plan)
+DATASETS = {"manipulator": DatasetSpec("manipulator", True), "robot": DatasetSpec("robot", False),
+            "experiment": DatasetSpec("robot", True)}
 
 
 class ConvertError(RuntimeError):
@@ -113,9 +119,10 @@ def process_trial(path: Path, dataset: str, cfg: ConvertConfig, with_gt: bool = 
     tid = path.name
     try:
         trial = RawTrial(path)
-        if trial.meta.get("kind") != KIND[dataset]:
+        kind = DATASETS[dataset].kind
+        if trial.meta.get("kind") != kind:
             raise RawFormatError(f"{path / TRIAL_FILE}: kind {trial.meta.get('kind')!r}, dataset {dataset} "
-                                 f"needs {KIND[dataset]!r}")
+                                 f"needs {kind!r}")
         pairs = _frame_pairs(trial, cfg.pairs)
         if not pairs:
             raise RawFormatError(f"{path / STEPS_FILE}: no steps, the trial is incomplete")
@@ -173,7 +180,6 @@ def process_trial(path: Path, dataset: str, cfg: ConvertConfig, with_gt: bool = 
                 st.robot = (st.robot[0], st.robot[1], phis[r]) if flags[r] != UNRESOLVED else None
             if i in gt:
                 errors.add(st, gt[i], f"{tid}:{i}", trial.calibration.tank_size_mm, flag=flags[r])
-        kind = KIND[dataset]
         slope = float(trial.meta.get("slope_deg", trial.calibration.slope_deg))
         setup_orient = float((trial.meta.get("labels") or {}).get("orientation_deg",
                                                                   (trial.meta.get("setup") or {}).get("orientation_deg", 0.0)))
@@ -289,7 +295,7 @@ def convert_dataset(raw_root: str | Path, out_path: str | Path, dataset: str, cf
     """Convert one dataset. Any bad trial raises ConvertError (nothing is written) unless
     ``cfg.skip_bad``, which records it in ``result.skipped`` and goes on."""
     if dataset not in DATASETS:
-        raise ValueError(f"dataset must be one of {DATASETS}, got {dataset!r}")
+        raise ValueError(f"dataset must be one of {tuple(DATASETS)}, got {dataset!r}")
     raw_root, out_path = Path(raw_root), Path(out_path)
     t0 = time.perf_counter()
     entries = trial_paths(raw_root, dataset)
@@ -345,7 +351,7 @@ def convert_dataset(raw_root: str | Path, out_path: str | Path, dataset: str, cf
         ss = np.asarray(sample_split)
         splits = {k: np.flatnonzero(ss == k) for k in ("train", "val", "test")}
         attrs = {
-            "schema_version": SCHEMA_VERSION, "dataset": dataset, "kind": KIND[dataset], "size": size,
+            "schema_version": SCHEMA_VERSION, "dataset": dataset, "kind": DATASETS[dataset].kind, "size": size,
             "resolution": np.array(grid.shape, np.int64), "mm_per_px": float(grid.mm_per_px),
             "tank_mm": np.array(grid.tank_mm, np.float64), "vision_px": int(cfg.vision_px),
             "state_range_mm": np.array(cfg.state_range_mm, np.float64),
