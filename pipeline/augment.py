@@ -9,7 +9,7 @@ from diffusivegrain.config import load_params
 from diffusivegrain.datasets.augment import AugmentConfig, augment_file
 from diffusivegrain.datasets.figures import augmentation_figure
 from diffusivegrain.tracking import stage_run
-from diffusivegrain.utils.process import sigterm_raises
+from diffusivegrain.utils.process import temp_files_removed_on_signal
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
             mlf.log_metrics({k: float(v) for k, v in s.items()})
             mlf.log_artifact(str(fig), artifact_path="samples")
 
-    with sigterm_raises():
+    with temp_files_removed_on_signal():
         if args.no_track:
             run(None)
         else:

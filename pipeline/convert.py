@@ -14,7 +14,7 @@ from diffusivegrain.datasets.figures import samples_figure
 from diffusivegrain.reporting import paper_reference
 from diffusivegrain.tracking import stage_run
 from diffusivegrain.utils.atomic import write_json_atomic
-from diffusivegrain.utils.process import sigterm_raises
+from diffusivegrain.utils.process import temp_files_removed_on_signal
 from diffusivegrain.utils.repo import reports_dir
 from diffusivegrain.vision.evaluate import goals_met
 
@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
             mlf.log_artifact(str(report_path))
 
     try:
-        with sigterm_raises():
+        with temp_files_removed_on_signal():
             if args.no_track:
                 run(None)
             else:

@@ -49,10 +49,10 @@ def _wait_for(cond, timeout: float = 60.0) -> None:
         time.sleep(0.02)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_signal_removes_temp_file(raw_root, tmp_path, sig):
+@pytest.mark.parametrize("sig, workers", [(signal.SIGTERM, 1), (signal.SIGINT, 1), (signal.SIGTERM, 2)])
+def test_signal_removes_temp_file(raw_root, tmp_path, sig, workers):
     out = tmp_path / "p"
-    proc = _start(_params(tmp_path, raw_root, workers=1))
+    proc = _start(_params(tmp_path, raw_root, workers=workers))
     _wait_for(lambda: any(out.glob(".*.h5.tmp")) or proc.poll() is not None)
     assert proc.poll() is None, proc.communicate()
     proc.send_signal(sig)

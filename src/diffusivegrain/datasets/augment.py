@@ -21,7 +21,7 @@ import numpy as np
 from ..vision.grid import TankGrid
 from ..geometry import leg_hubs
 from .action_image import ActionImageSpec, render_action
-from .h5io import MAX_OBSTACLES, H5Writer, augmented_layout, read_heights, source_fingerprint
+from .h5io import MAX_OBSTACLES, H5Writer, augmented_layout, read_heights, source_fingerprint, temp_path
 
 
 @dataclass(frozen=True)
@@ -193,6 +193,8 @@ def augment_file(source: str | Path, out: str | Path, cfg: AugmentConfig) -> dic
         finally:
             if writer is not None:
                 writer.close(commit=ok)
+            else:  # interrupted before the writer was bound
+                temp_path(out).unlink(missing_ok=True)
     c = np.asarray(counts)
     return {"n_samples": int(n), "obstacles_mean": float(c.mean()) if n else 0.0,
             "obstacles_min": int(c.min()) if n else 0, "obstacles_max": int(c.max()) if n else 0}

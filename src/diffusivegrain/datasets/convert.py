@@ -29,7 +29,7 @@ from ..vision.track import FLAG_NAMES, UNRESOLVED, TrackConfig, track_headings
 from ..geometry import ACTION_IDS
 from ..utils.process import pool_worker_start
 from .action_image import ActionImageSpec, action_image
-from .h5io import HEIGHT_STEP_MM, MAX_OBSTACLES, SCHEMA_VERSION, H5Writer
+from .h5io import HEIGHT_STEP_MM, MAX_OBSTACLES, SCHEMA_VERSION, H5Writer, temp_path
 
 @dataclass(frozen=True)
 class DatasetSpec:
@@ -378,6 +378,8 @@ def convert_dataset(raw_root: str | Path, out_path: str | Path, dataset: str, cf
     finally:
         if writer is not None:
             writer.close(commit=ok)
+        else:  # interrupted before the writer was bound
+            temp_path(out_path).unlink(missing_ok=True)
         if own_pool is not None:
             own_pool.terminate()
             own_pool.join()

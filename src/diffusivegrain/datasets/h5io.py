@@ -35,6 +35,7 @@ import h5py
 import numpy as np
 
 from ..utils.atomic import fsync_dir
+from ..utils.process import register_temp, unregister_temp
 
 SCHEMA_VERSION = 2
 MAX_OBSTACLES = 5
@@ -55,9 +56,14 @@ def read_heights(f: h5py.File, rows) -> np.ndarray:
     return f["frames/height"][rows].astype(np.float32) * np.float32(HEIGHT_STEP_MM)
 
 
+def temp_path(target: Path) -> Path:
+    """Where a writer builds ``target`` before renaming it into place."""
+    return target.with_name(f".{target.name}.tmp")
+
+
 def clean_stale_temp(target: Path) -> None:
     """Remove the temp file an interrupted run left beside ``target``, saying so."""
-    tmp = target.with_name(f".{target.name}.tmp")
+    tmp = temp_path(target)
     if tmp.exists():
         size = tmp.stat().st_size
         tmp.unlink()
@@ -97,19 +103,21 @@ class H5Writer:
         self.target = Path(target)
         self.target.parent.mkdir(parents=True, exist_ok=True)
         clean_stale_temp(self.target)
-        self.tmp = self.target.with_name(f".{self.target.name}.tmp")
-        # libver 'earliest' + no times: the same input gives the same bytes
-        self.f = h5py.File(self.tmp, "w", libver="earliest", track_order=False)
+        self.tmp = temp_path(self.target)
         comp: dict[str, Any] = {"compression": "lzf"}
         if compression is None:
             comp = {}
         elif compression.startswith("gzip"):
             comp = {"compression": "gzip", "compression_opts": int(compression[4:] or 4)}
         self.ds: dict[str, h5py.Dataset] = {}
+        self.f = None
+        register_temp(self.tmp)
         try:
+            # libver 'earliest' + no times: the same input gives the same bytes
+            self.f = h5py.File(self.tmp, "w", libver="earliest", track_order=False)
             for name, (shape, dtype) in layout(*res).items():
                 self._mk(name, shape, dtype, comp)
-        except BaseException:
+        except BaseException:  # an interrupt while the file is being set up
             self.close(commit=False)
             raise
         self.n_frames = 0
@@ -156,7 +164,8 @@ class H5Writer:
             self.f.attrs[k] = json.dumps(v, sort_keys=True) if isinstance(v, (dict, list)) and not _numeric(v) else v
 
     def close(self, commit: bool) -> None:
-        self.f.close()
+        if self.f is not None:
+            self.f.close()
         if commit:
             with open(self.tmp, "rb+") as fh:
                 os.fsync(fh.fileno())
@@ -164,6 +173,7 @@ class H5Writer:
             fsync_dir(self.target.parent)
         else:
             self.tmp.unlink(missing_ok=True)
+        unregister_temp(self.tmp)
 
 
 def _numeric(v) -> bool:

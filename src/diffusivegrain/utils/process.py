@@ -1,11 +1,16 @@
-"""Process lifetime: pool workers that die with their parent, and SIGTERM handled like Ctrl-C so
-that ``finally`` blocks (temp-file removal) run."""
+"""Process lifetime: pool workers that die with their parent, and temp files that do not outlive
+a SIGTERM or SIGINT."""
 from __future__ import annotations
 
 import os
 import signal
+import sys
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Iterator
+
+
+_TEMP_FILES: set[Path] = set()  # temp files this process is writing (registered by their writers)
 
 
 def exit_with_parent() -> None:
@@ -29,22 +34,34 @@ def pool_worker_start() -> None:
     """Initializer of a pool worker: dies with its parent, leaves SIGINT/SIGTERM to the parent
     (which terminates the pool)."""
     exit_with_parent()
+    _TEMP_FILES.clear()  # the parent's, inherited by fork: never the worker's to remove
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-class Terminated(KeyboardInterrupt):
-    """Raised in the main thread on SIGTERM."""
+def register_temp(path: Path) -> None:
+    _TEMP_FILES.add(Path(path))
+
+
+def unregister_temp(path: Path) -> None:
+    _TEMP_FILES.discard(Path(path))
 
 
 @contextmanager
-def sigterm_raises() -> Iterator[None]:
-    """Within the block, SIGTERM raises ``Terminated`` (a KeyboardInterrupt), so cleanup runs."""
+def temp_files_removed_on_signal() -> Iterator[None]:
+    """Within the block, SIGTERM or SIGINT removes every registered temp file, then ends the
+    process by that signal. (Raising from the handler instead could be swallowed by a
+    destructor that happens to run at that moment.)"""
     def handler(signum, frame):
-        raise Terminated(f"signal {signum}")
+        for p in list(_TEMP_FILES):
+            p.unlink(missing_ok=True)
+            print(f"removed {p} ({signal.Signals(signum).name})", file=sys.stderr)
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
 
-    old = signal.signal(signal.SIGTERM, handler)
+    old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGINT)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for s, h in old.items():
+            signal.signal(s, h)
