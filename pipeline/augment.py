@@ -11,6 +11,7 @@ from diffusivegrain.datasets.figures import augmentation_figure
 from diffusivegrain.tracking import stage_run
 from diffusivegrain.utils import require_inputs
 from diffusivegrain.utils.repo import reports_dir
+from diffusivegrain.utils.process import temp_files_removed_on_signal
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,11 +35,12 @@ def main(argv: list[str] | None = None) -> int:
             mlf.log_metrics({k: float(v) for k, v in s.items()})
             mlf.log_artifact(str(fig), artifact_path="samples")
 
-    if args.no_track:
-        run(None)
-    else:
-        with stage_run("augment", params["size"], {"augment": p}) as mlf:
-            run(mlf)
+    with temp_files_removed_on_signal():
+        if args.no_track:
+            run(None)
+        else:
+            with stage_run("augment", params["size"], {"augment": p}) as mlf:
+                run(mlf)
     return 0
 
 

@@ -7,12 +7,16 @@ import sys
 import tempfile
 from pathlib import Path
 
+from diffusivegrain.capture import build_plan
 from diffusivegrain.config import load_params
 from diffusivegrain.datasets import ConvertConfig, ConvertError, convert_dataset
+from diffusivegrain.datasets.convert import DATASETS
 from diffusivegrain.datasets.figures import samples_figure
+from diffusivegrain.reporting import paper_reference
 from diffusivegrain.tracking import stage_run
 from diffusivegrain.utils import require_inputs
 from diffusivegrain.utils.atomic import write_json_atomic
+from diffusivegrain.utils.process import temp_files_removed_on_signal
 from diffusivegrain.utils.repo import reports_dir
 from diffusivegrain.vision.evaluate import goals_met
 
@@ -31,14 +35,20 @@ def main(argv: list[str] | None = None) -> int:
     raw = [Path(d) for d in p.get("raw_dirs") or [params["capture"]["raw_dir"]]]
     out = Path(p.get("out_dir", "processed"))
     report_path = reports_dir(params) / "convert_report.json"
-    require_inputs("convert", {raw / "manifest.json": "capture"})
-    report = {"size": params["size"], "datasets": {}}
+    require_inputs("convert", {r / "manifest.json": "capture" for r in raw})
+    plan = build_plan(params["capture"]) if params["capture"].get("protocols") else {}
+    report = {"size": params["size"], "datasets": {},
+              "data": "SIMULATED: poses read from simulated depth images, compared against the simulator's ground "
+                      "truth (settled frames only); the paper reports no pose-error figures",
+              "paper_data": paper_reference()["data"]}
 
     def run(mlf):
         for name in p.get("datasets", ["manipulator", "robot", "experiment"]):
             r = convert_dataset(raw, out / f"{name}.h5", name, cfg, size=params["size"])
             s = r.summary()
-            s["goals_met"] = goals_met(s["pose_errors"])
+            s["planned_trials"] = len(plan[name]) if name in plan else None  # more than n_trials: a subset
+            s["goals_met"] = goals_met(s["pose_errors"], has_robot=DATASETS[name].kind == "robot",
+                                       has_obstacles=DATASETS[name].has_obstacles)
             report["datasets"][name] = s
             print(f"convert {name}: {r.n_trials} trials, {r.n_frames} frames, {r.n_samples} samples "
                   f"{s['split_samples']}, {s['frames_per_s']} frames/s, skipped {len(r.skipped)}")
@@ -49,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
                                  f"{name}.frames_per_s": s["frames_per_s"] or 0.0,
                                  **{f"{name}.split.{k}": v for k, v in r.split_samples.items()},
                                  **{f"{name}.pose.{k}": float(v) for k, v in s["pose_errors"].items()
-                                    if v == v}})
+                                    if isinstance(v, (int, float))}})
                 with tempfile.TemporaryDirectory() as tmp:
                     fig = samples_figure(out / f"{name}.h5", Path(tmp) / f"{name}_samples.png")
                     mlf.log_artifact(str(fig), artifact_path="samples")
@@ -58,11 +68,12 @@ def main(argv: list[str] | None = None) -> int:
             mlf.log_artifact(str(report_path))
 
     try:
-        if args.no_track:
-            run(None)
-        else:
-            with stage_run("convert", params["size"], {"convert": p}) as mlf:
-                run(mlf)
+        with temp_files_removed_on_signal():
+            if args.no_track:
+                run(None)
+            else:
+                with stage_run("convert", params["size"], {"convert": p}) as mlf:
+                    run(mlf)
     except ConvertError as e:
         print(f"convert: error: {e}", file=sys.stderr)
         return 2

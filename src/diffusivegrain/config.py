@@ -240,20 +240,26 @@ class PreexperimentsParams(Section):
 Splits = Annotated[list[NonNeg], Field(min_length=3, max_length=3)]
 
 
+class TrackParams(Section):
+    max_turn_deg: Pos = None
+    decisive_mm: Pos = None
+
+
 class ConvertParams(Section):
     raw_dirs: Annotated[list[str], Field(min_length=1)] = None  # default: [capture.raw_dir]
     out_dir: str = None
-    datasets: list[Literal["manipulator", "robot", "experiment"]] = None
+    datasets: list[Literal["manipulator", "robot", "experiment", "spacing"]] = None
     resolution: Annotated[int, Field(ge=8, le=4096)] = None
     vision_px: Annotated[int, Field(ge=8, le=4096)] = None
     pairs: Literal["action", "consecutive"] = None
     state_range_mm: Pair = None
     delta_range_mm: Pair = None
-    splits: dict[Literal["manipulator", "robot", "experiment"], Splits] = None
+    splits: dict[Literal["manipulator", "robot", "experiment", "spacing"], Splits] = None
     split_seed: int = None
     compression: Compression | None = None
     workers: PosInt = None
     skip_bad: bool = None
+    track: TrackParams = None
 
     @model_validator(mode="after")
     def _ranges(self):

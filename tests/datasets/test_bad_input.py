@@ -137,18 +137,18 @@ def _truncate_h5(p: Path) -> str:
 
 
 def _corrupt_h5(p: Path) -> str:
-    """Zero the chunks of /frames/height_mm: the file opens, the dataset does not read."""
+    """Overwrite the chunks of /frames/height: the file opens, the dataset does not read."""
     import h5py
 
     with h5py.File(p, "r") as f:
-        ds = f["frames/height_mm"]
+        ds = f["frames/height"]
         spans = [(ds.id.get_chunk_info(i).byte_offset, ds.id.get_chunk_info(i).size)
                  for i in range(ds.id.get_num_chunks())]
     b = bytearray(p.read_bytes())
     for off, n in spans:
-        b[off:off + n] = bytes(n)
+        b[off:off + n] = b"\xff" * n
     p.write_bytes(bytes(b))
-    return "dataset 'frames/height_mm'"
+    return "dataset 'frames/height'"
 
 
 @pytest.mark.parametrize("damage", [_truncate_h5, _corrupt_h5])

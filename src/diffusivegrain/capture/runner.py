@@ -25,6 +25,7 @@ from ..raw.format import MANIFEST_FILE, RawFormatError
 from ..geometry import legs_for
 from ..rig.base import Rig
 from ..utils.atomic import write_json_atomic
+from ..utils.process import exit_with_parent
 from .protocols import TrialSpec
 
 

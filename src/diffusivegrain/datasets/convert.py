@@ -9,6 +9,7 @@ Simulator ground truth is only compared against, never stored as a label.
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import multiprocessing as mp
 import time
@@ -21,17 +22,25 @@ import cv2
 import numpy as np
 
 from ..config import validate_section
-from ..utils.process import exit_with_parent
 from ..raw import RawFormatError, RawTrial, load_manifest
 from ..raw.format import CALIBRATION_FILE, FRAMES_FILE, STEPS_FILE, TRIAL_FILE
 from ..vision import TankGrid, VisionConfig, detect, height_map
 from ..vision.evaluate import PoseErrors
+from ..vision.track import FLAG_NAMES, UNRESOLVED, TrackConfig, track_headings
 from ..geometry import ACTION_IDS
+from ..utils.process import pool_worker_start
 from .action_image import ActionImageSpec, action_image
-from .h5io import MAX_OBSTACLES, SCHEMA_VERSION, H5Writer
+from .h5io import HEIGHT_STEP_MM, MAX_OBSTACLES, SCHEMA_VERSION, H5Writer, temp_path
 
-DATASETS = ("manipulator", "robot", "experiment")
-KIND = {"manipulator": "manipulator", "robot": "robot", "experiment": "robot"}
+@dataclass(frozen=True)
+class DatasetSpec:
+    kind: str  # the trials' kind: manipulator | robot
+    has_obstacles: bool  # its trials place obstacles (pose goals on misses / false detections per true one)
+
+
+# one line per dataset (protocol of the same name in the capture plan)
+DATASETS = {"manipulator": DatasetSpec("manipulator", True), "robot": DatasetSpec("robot", False),
+            "experiment": DatasetSpec("robot", True)}
 
 
 class ConvertError(RuntimeError):
@@ -51,11 +60,14 @@ class ConvertConfig:
     compression: str | None = "lzf"  # none | lzf | gzipN (chosen by benchmarks/bench_convert.py)
     workers: int = 2
     skip_bad: bool = False
+    track: TrackConfig = TrackConfig()
 
     @classmethod
     def from_params(cls, p: dict) -> "ConvertConfig":
         validate_section("convert", p)
         kw = {k: v for k, v in p.items() if k in cls.__dataclass_fields__}
+        if "track" in kw:
+            kw["track"] = TrackConfig(**kw["track"])
         for k in ("state_range_mm", "delta_range_mm"):
             if k in kw:
                 kw[k] = tuple(float(x) for x in kw[k])
@@ -66,9 +78,15 @@ class ConvertConfig:
 
 # --- one trial (runs in a worker) ------------------------------------------------------------
 
+WALL_CLOCK_KEYS = ("created_utc", "completed_utc")  # trial.json keys that differ between identical captures
+
+
 def _trial_checksum(path: Path) -> str:
+    """Checksum of a trial's records, without the wall-clock times: identical data, identical files."""
     h = hashlib.sha256()
-    for name in (TRIAL_FILE, CALIBRATION_FILE, FRAMES_FILE, STEPS_FILE):
+    meta = json.loads((path / TRIAL_FILE).read_bytes())
+    h.update(json.dumps({k: v for k, v in meta.items() if k not in WALL_CLOCK_KEYS}, sort_keys=True).encode())
+    for name in (CALIBRATION_FILE, FRAMES_FILE, STEPS_FILE):
         h.update((path / name).read_bytes())
     return h.hexdigest()
 
@@ -96,9 +114,10 @@ def process_trial(path: Path, dataset: str, cfg: ConvertConfig, with_gt: bool = 
     tid = path.name
     try:
         trial = RawTrial(path)
-        if trial.meta.get("kind") != KIND[dataset]:
+        kind = DATASETS[dataset].kind
+        if trial.meta.get("kind") != kind:
             raise RawFormatError(f"{path / TRIAL_FILE}: kind {trial.meta.get('kind')!r}, dataset {dataset} "
-                                 f"needs {KIND[dataset]!r}")
+                                 f"needs {kind!r}")
         pairs = _frame_pairs(trial, cfg.pairs)
         if not pairs:
             raise RawFormatError(f"{path / STEPS_FILE}: no steps, the trial is incomplete")
@@ -120,7 +139,7 @@ def process_trial(path: Path, dataset: str, cfg: ConvertConfig, with_gt: bool = 
         for r, i in enumerate(used):
             p = trial.frame_path(i)
             t0 = time.perf_counter()
-            depth = trial.frame(i)
+            depth = trial.decode_frame(trial.read_frame_bytes(i), i)
             t1 = time.perf_counter()
             if not depth.any():
                 raise RawFormatError(f"{p}: depth is all zero (no valid pixel)")
@@ -138,16 +157,21 @@ def process_trial(path: Path, dataset: str, cfg: ConvertConfig, with_gt: bool = 
             timing["detect"] += t3 - t2
             fr["height_mm"][r] = _resample(hb, (H, W))
             fr["robot_mask"][r] = _resample(st.robot_mask.astype(np.uint8), (H, W), nearest=True)
-            if st.robot is not None:
-                fr["robot"][r] = st.robot
             k = min(len(st.obstacles), MAX_OBSTACLES)
             fr["n_obstacles"][r] = k
             if k:
                 fr["obstacles"][r, :k] = st.obstacles[:k]
-            if i in gt:
-                errors.add(st, gt[i], f"{tid}:{i}", trial.calibration.tank_size_mm)
             row[i] = (r, st)
-        kind = KIND[dataset]
+        # frames are a sequence: the heading is tracked through the trial
+        phis, flags = track_headings([row[i][1].robot_headings or None for i in used], cfg.track)
+        fr["robot_flag"] = np.asarray(flags, np.int8)
+        for r, i in enumerate(used):
+            st = row[i][1]
+            if st.robot is not None:
+                fr["robot"][r] = (st.robot[0], st.robot[1], phis[r])
+                st.robot = (st.robot[0], st.robot[1], phis[r]) if flags[r] != UNRESOLVED else None
+            if i in gt:
+                errors.add(st, gt[i], f"{tid}:{i}", trial.calibration.tank_size_mm, flag=flags[r])
         slope = float(trial.meta.get("slope_deg", trial.calibration.slope_deg))
         setup_orient = float((trial.meta.get("labels") or {}).get("orientation_deg",
                                                                   (trial.meta.get("setup") or {}).get("orientation_deg", 0.0)))
@@ -180,7 +204,7 @@ def process_trial(path: Path, dataset: str, cfg: ConvertConfig, with_gt: bool = 
                 "frames": fr, "samples": sm, "errors": errors, "timing": timing}
     except RawFormatError as e:
         raise ConvertError(f"trial {tid}: {e}") from None
-    except (OSError, ValueError, KeyError) as e:
+    except (OSError, ValueError, KeyError, cv2.error) as e:
         raise ConvertError(f"trial {tid} ({path}): {type(e).__name__}: {e}") from None
 
 
@@ -233,9 +257,11 @@ class ConvertResult:
     errors: PoseErrors = field(default_factory=PoseErrors)
     seconds: float = 0.0
     timing: dict = field(default_factory=dict)
+    heading_flags: dict = field(default_factory=lambda: {k: 0 for k in FLAG_NAMES.values()})  # every frame
 
     def summary(self) -> dict:
         return {"dataset": self.dataset, "path": str(self.path), "n_trials": self.n_trials,
+                "heading_flags_all_frames": dict(self.heading_flags),
                 "n_frames": self.n_frames, "n_samples": self.n_samples, "split_samples": self.split_samples,
                 "split_trials": self.split_trials, "skipped": self.skipped, "seconds": round(self.seconds, 3),
                 "frames_per_s": round(self.n_frames / self.seconds, 2) if self.seconds else None,
@@ -272,7 +298,7 @@ def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: 
     """Convert one dataset from one raw folder or several. Any bad trial raises ConvertError
     (nothing is written) unless ``cfg.skip_bad``, which records it in ``result.skipped`` and goes on."""
     if dataset not in DATASETS:
-        raise ValueError(f"dataset must be one of {DATASETS}, got {dataset!r}")
+        raise ValueError(f"dataset must be one of {tuple(DATASETS)}, got {dataset!r}")
     out_path = Path(out_path)
     t0 = time.perf_counter()
     entries = trial_paths(raw_root, dataset)
@@ -287,12 +313,13 @@ def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: 
     if pre_bad and not cfg.skip_bad:
         raise pre_bad[0]
     grid = TankGrid(cfg.resolution)
-    writer = H5Writer(out_path, grid.shape, cfg.compression)
+    writer = None
     ok = False
     own_pool = None
     try:
+        writer = H5Writer(out_path, grid.shape, cfg.compression)
         if pool is None and cfg.workers > 1 and len(jobs) > 1:
-            own_pool = pool = mp.get_context("fork").Pool(cfg.workers, initializer=exit_with_parent)
+            own_pool = pool = mp.get_context("fork").Pool(cfg.workers, initializer=pool_worker_start)
         results = pool.imap(_worker, [j for j in jobs if j[0].is_dir()]) if pool is not None \
             else (_worker(j) for j in jobs if j[0].is_dir())
         trials: list[dict] = []
@@ -318,6 +345,8 @@ def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: 
             writer.add_samples({**sm, "trial": np.full(len(sm["step"]), t_index, np.int32)})
             sample_split += [split] * len(sm["step"])
             res.errors.merge(r["errors"])
+            for flag, count in zip(*np.unique(fr["robot_flag"], return_counts=True)):
+                res.heading_flags[FLAG_NAMES[int(flag)]] += int(count)
             for k in timing:
                 timing[k] += r["timing"][k]
         if not trials:
@@ -325,22 +354,23 @@ def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: 
         ss = np.asarray(sample_split)
         splits = {k: np.flatnonzero(ss == k) for k in ("train", "val", "test")}
         attrs = {
-            "schema_version": SCHEMA_VERSION, "dataset": dataset, "kind": KIND[dataset], "size": size,
+            "schema_version": SCHEMA_VERSION, "dataset": dataset, "kind": DATASETS[dataset].kind, "size": size,
             "resolution": np.array(grid.shape, np.int64), "mm_per_px": float(grid.mm_per_px),
             "tank_mm": np.array(grid.tank_mm, np.float64), "vision_px": int(cfg.vision_px),
             "state_range_mm": np.array(cfg.state_range_mm, np.float64),
             "delta_range_mm": np.array(cfg.delta_range_mm, np.float64),
             "pairs": cfg.pairs, "n_frames": writer.n_frames, "n_samples": writer.n_samples, "n_trials": len(trials),
             "split_seed": int(cfg.split_seed), "split_fractions": list(map(float, cfg.splits.get(dataset, []))),
-            "units": {"height_mm": "mm along the tank normal, groomed sand = 0", "robot": "x mm, y mm, phi rad from +x",
+            "units": {"height": f"int16 steps of {HEIGHT_STEP_MM} mm along the tank normal, groomed sand = 0", "robot": "x mm, y mm, phi rad from +x",
                       "obstacles": "mm (tank frame: x lateral, y up-slope)", "action": "uint8 RGB, /127.5 - 1 -> [-1, 1]",
                       "grid": "row 0 = up-slope end, column 0 = tank x = 0"},
             "normalisation": "x_norm = 2 (x_mm - lo) / (hi - lo) - 1, clipped to [-1, 1]; state uses state_range_mm, "
                              "target (next - state) uses delta_range_mm",
-            "action_image": ActionImageSpec().to_dict(), "vision": asdict(VisionConfig()),
+            "action_image": ActionImageSpec().to_dict(), "vision": asdict(VisionConfig()), "track": asdict(cfg.track),
             "action_ids": ACTION_IDS, "compression": cfg.compression or "none",
-            "pose_source": "diffusivegrain.vision on the vision_px grid; robot actions placed at the image-derived "
-                           "robot pose of I_t, manipulator actions at gantry_xy_mm + orientation_deg",
+            "pose_source": "diffusivegrain.vision on the vision_px grid, robot heading tracked through each trial "
+                           "(frames/robot_flag); robot actions placed at the image-derived robot pose of I_t, "
+                           "manipulator actions at gantry_xy_mm + orientation_deg",
         }
         writer.finish(trials, splits, attrs)
         res.n_trials, res.n_frames, res.n_samples = len(trials), writer.n_frames, writer.n_samples
@@ -349,7 +379,10 @@ def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: 
         res.timing = timing
         ok = True
     finally:
-        writer.close(commit=ok)
+        if writer is not None:
+            writer.close(commit=ok)
+        else:  # interrupted before the writer was bound
+            temp_path(out_path).unlink(missing_ok=True)
         if own_pool is not None:
             own_pool.terminate()
             own_pool.join()
