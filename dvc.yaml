@@ -91,3 +91,28 @@ stages:
     outs:
       - models/robot:
           persist: true
+
+  pack_worldmodels:
+    cmd: python pipeline/pack_worldmodels.py
+    deps:
+      - pipeline/pack_worldmodels.py
+      - src/diffusivegrain/worldmodels
+      - src/diffusivegrain/predictors
+      - src/diffusivegrain/datasets
+      - src/diffusivegrain/vision
+      - src/diffusivegrain/geometry.py
+      - src/diffusivegrain/config.py
+      - src/diffusivegrain/tracking.py
+      - src/diffusivegrain/utils
+      - models/env
+      - models/robot
+      - processed/manipulator.h5
+      - processed/robot_augmented.h5
+    params:
+      - pack_worldmodels
+      - train_env.data
+      - train_env.out_dir
+      - train_robot.data
+      - train_robot.out_dir
+    outs:
+      - models/worldmodels

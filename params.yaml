@@ -172,6 +172,15 @@ train_robot:        # f_r: U-Net (paper Table 5 values; sizes override)
   train: {epochs: 50, batch_size: 1, lr: 1.0e-4, weight_decay: 1.0e-4, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 1, keep_last: 2}
   eval: {n_samples: 64, batch_size: 16, every: 1, n_figures: 4}
 
+pack_worldmodels:   # trained predictors -> self-describing world-model files
+  out_dir: models/worldmodels
+
+worldmodel:         # inference options of the image world models (planner, evaluation); no retraining
+  sampler: ddim
+  num_inference_steps: 10
+  seed: 0
+  batch_size: 64
+
 sizes:
   paper:
     sim:

@@ -157,18 +157,38 @@ def load_predictor(path: str | os.PathLike, expected_config: dict | None = None,
         raise CheckpointConfigError(path, "kind", ckpt["kind"], expected_kind)
     if expected_config is not None:
         check_config(ckpt, expected_config, path)
-    config = ckpt["config"]
+    return predictor_from_part(ckpt, path, inference).to(map_location).eval()
+
+
+PART_FIELDS = ("kind", "config", "normalizer", "dataset_hash", "model")
+
+
+def predictor_part(predictor: Predictor, dataset_hash: str) -> dict[str, Any]:
+    """What a world-model file keeps of a predictor: kind, config, normaliser, dataset hash, weights."""
+    model = predictor.module if hasattr(predictor, "module") else predictor
+    return {"kind": model.kind, "config": model.config_dict(), "normalizer": model.normalizer.to_dict(),
+            "dataset_hash": dataset_hash, "model": {k: v.detach().cpu() for k, v in model.state_dict().items()}}
+
+
+def predictor_from_part(part: dict, path: str | os.PathLike, inference: dict | None = None) -> Predictor:
+    """A predictor (eval mode, CPU) from a checkpoint dict or a world-model file's part."""
+    for k in PART_FIELDS:
+        if k not in part:
+            raise CheckpointError(path, k, "missing")
+    if part["kind"] not in ("env", "robot"):
+        raise CheckpointError(path, "kind", f"unknown kind {part['kind']!r}")
+    config = part["config"]
     if inference:
-        if ckpt["kind"] != "env":
+        if part["kind"] != "env":
             raise ValueError(f"{path}: inference overrides only apply to the env predictor")
         config = {**config, "diffusion": {**config["diffusion"], **inference}}
     try:
-        normalizer = Normalizer.from_dict(ckpt["normalizer"])
-        model = build_predictor(config, ckpt["kind"], normalizer)
+        normalizer = Normalizer.from_dict(part["normalizer"])
+        model = build_predictor(config, part["kind"], normalizer)
     except (TypeError, ValueError) as e:
         raise CheckpointError(path, "config", str(e)) from e
-    load_state_into(model, ckpt["model"], path)
-    return model.to(map_location).eval()
+    load_state_into(model, part["model"], path)
+    return model.eval()
 
 
 def epoch_path(run_dir: str | os.PathLike, epoch: int) -> Path:

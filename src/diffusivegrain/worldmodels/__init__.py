@@ -1,4 +1,17 @@
-"""World models: one interface (``WorldModel.step``) that image and pose methods both implement."""
-from .base import SystemState, WorldModel
+"""World models: one interface (``WorldModel.step``) that image and pose methods both implement.
 
-__all__ = ["SystemState", "WorldModel"]
+Methods are chosen by name (``get(name)``, ``names()``); a trained one is one self-describing file
+(``load_world_model(path)``, ``WorldModel.save(path)``).
+"""
+from .base import SystemState, WorldModel
+from .registry import UnknownWorldModelError, get, names, register
+from .spec import InputSpec, InputSpecError
+from .modelfile import WorldModelFileError, load_world_model, read_world_model_file, save_world_model
+from .scene import observe
+from . import diffusive_grain, no_change  # noqa: F401  (registers the methods)
+from .diffusive_grain import DiffusiveGRAIN, DiffusiveGRAINNoEAA
+from .no_change import NoChange
+
+__all__ = ["SystemState", "WorldModel", "UnknownWorldModelError", "get", "names", "register", "InputSpec",
+           "InputSpecError", "WorldModelFileError", "load_world_model", "read_world_model_file", "save_world_model",
+           "observe", "DiffusiveGRAIN", "DiffusiveGRAINNoEAA", "NoChange"]

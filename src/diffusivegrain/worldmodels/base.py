@@ -11,9 +11,14 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field, replace
-from typing import Any, ClassVar, Sequence
+from typing import TYPE_CHECKING, Any, ClassVar, Sequence
 
 import numpy as np
+
+from ..geometry import ROBOT_ACTIONS
+
+if TYPE_CHECKING:
+    from .spec import InputSpec
 
 
 @dataclass
@@ -36,10 +41,20 @@ class SystemState:
 
 
 class WorldModel(ABC):
-    """One method of the dataset-evaluation table and the planner's predictive model."""
+    """One method of the dataset-evaluation table and the planner's predictive model.
 
-    name: ClassVar[str]  # registry name
+    A trained method is saved as one self-describing file (``save`` / ``modelfile.load_world_model``):
+    its ``parts`` (weights, config, normaliser and dataset hash of each trained network), its
+    ``config`` and the ``input_spec`` it was trained on. ``options`` are inference settings
+    (sampler, steps, seed, batch size) that the caller may change without retraining.
+    """
+
+    name: ClassVar[str]  # registry name (set by ``registry.register``)
     uses_images: ClassVar[bool]  # True: needs ``height_mm`` in the states it is given
+    parts: ClassVar[tuple[str, ...]] = ()  # trained networks in the model file
+
+    def __init__(self, input_spec: "InputSpec | None") -> None:
+        self.input_spec = input_spec
 
     @abstractmethod
     def step(self, states: Sequence[SystemState], actions: Sequence[str]) -> list[SystemState]:
@@ -47,3 +62,33 @@ class WorldModel(ABC):
 
     def predict(self, state: SystemState, action: str) -> SystemState:
         return self.step([state], [action])[0]
+
+    # --- model files ------------------------------------------------------------------------
+    def config_dict(self) -> dict[str, Any]:
+        return {}
+
+    def part_dicts(self) -> dict[str, dict[str, Any]]:
+        """``{part: {kind, config, normalizer, dataset_hash, model}}`` for the model file."""
+        return {}
+
+    @classmethod
+    def from_parts(cls, parts: dict[str, dict[str, Any]], config: dict[str, Any], input_spec: "InputSpec",
+                   source: str, **options: Any) -> "WorldModel":
+        return cls(input_spec=input_spec, **options)
+
+    def save(self, path) -> Any:
+        from .modelfile import save_world_model
+        return save_world_model(path, self)
+
+    # --- shared checks ------------------------------------------------------------------------
+    def _check_batch(self, states: Sequence[SystemState], actions: Sequence[str]) -> None:
+        if len(states) != len(actions):
+            raise ValueError(f"{self.name}: {len(states)} states but {len(actions)} actions")
+        for i, a in enumerate(actions):
+            if a not in ROBOT_ACTIONS:
+                raise ValueError(f"{self.name}: actions[{i}] = {a!r} is not a robot action ({', '.join(ROBOT_ACTIONS)})")
+        if self.uses_images and self.input_spec is not None:
+            for i, s in enumerate(states):
+                if s.height_mm is None:
+                    raise ValueError(f"{self.name}: states[{i}] has no height_mm; this method reads images")
+                self.input_spec.check_image(s.height_mm, s.mm_per_px, f"{self.name}: states[{i}]")

@@ -1,0 +1,24 @@
+"""Stage pack_worldmodels: trained f_e + f_r -> the self-describing DiffusiveGRAIN model file.
+
+`models/worldmodels/diffusivegrain.pt` is all a planner, evaluation or deploy script needs
+(`diffusivegrain.worldmodels.load_world_model(path)`); it also loads as `diffusivegrain_no_eaa`.
+"""
+import sys
+from pathlib import Path
+
+from diffusivegrain.config import load_params
+from diffusivegrain.tracking import stage_run
+from diffusivegrain.worldmodels.build import diffusivegrain_from_checkpoints
+
+if __name__ == "__main__":
+    params = load_params(sys.argv[1] if len(sys.argv) > 1 else "params.yaml")
+    sec = params["pack_worldmodels"]
+    env, robot = params["train_env"], params["train_robot"]
+    model = diffusivegrain_from_checkpoints(Path(env["out_dir"]) / "model.pt", env["data"],
+                                            Path(robot["out_dir"]) / "model.pt", robot["data"])
+    out = model.save(Path(sec["out_dir"]) / "diffusivegrain.pt")
+    with stage_run("pack_worldmodels", params["size"], params={"pack_worldmodels": sec},
+                   tags={"method": model.name}) as mlf:
+        mlf.log_dict(model.input_spec.to_dict(), "model/input_spec.json")
+        mlf.log_artifact(str(out), "model")
+    print(f"wrote {out}")
