@@ -3,9 +3,15 @@ stages:
     cmd: python pipeline/capture.py --no-progress
     deps:
       - pipeline/capture.py
-      - src/diffusivegrain/sim
+      - src/diffusivegrain/__init__.py
       - src/diffusivegrain/capture
+      - src/diffusivegrain/config.py
+      - src/diffusivegrain/geometry.py
       - src/diffusivegrain/raw
+      - src/diffusivegrain/rig
+      - src/diffusivegrain/sim
+      - src/diffusivegrain/tracking.py
+      - src/diffusivegrain/utils
     params:
       - size
       - sim
@@ -21,7 +27,15 @@ stages:
     cmd: python pipeline/preexperiments.py
     deps:
       - pipeline/preexperiments.py
+      - src/diffusivegrain/__init__.py
       - src/diffusivegrain/analysis
+      - src/diffusivegrain/config.py
+      - src/diffusivegrain/geometry.py
+      - src/diffusivegrain/raw
+      - src/diffusivegrain/reporting
+      - src/diffusivegrain/rig
+      - src/diffusivegrain/tracking.py
+      - src/diffusivegrain/utils
       - src/diffusivegrain/vision
       - raw
     params:
@@ -37,9 +51,15 @@ stages:
     cmd: python pipeline/convert.py
     deps:
       - pipeline/convert.py
+      - src/diffusivegrain/__init__.py
+      - src/diffusivegrain/config.py
       - src/diffusivegrain/datasets
-      - src/diffusivegrain/vision
+      - src/diffusivegrain/geometry.py
       - src/diffusivegrain/raw
+      - src/diffusivegrain/rig
+      - src/diffusivegrain/tracking.py
+      - src/diffusivegrain/utils
+      - src/diffusivegrain/vision
       - raw
     params:
       - convert
@@ -56,7 +76,15 @@ stages:
     cmd: python pipeline/augment.py
     deps:
       - pipeline/augment.py
+      - src/diffusivegrain/__init__.py
+      - src/diffusivegrain/config.py
       - src/diffusivegrain/datasets
+      - src/diffusivegrain/geometry.py
+      - src/diffusivegrain/raw
+      - src/diffusivegrain/rig
+      - src/diffusivegrain/tracking.py
+      - src/diffusivegrain/utils
+      - src/diffusivegrain/vision
       - processed/robot.h5
     params:
       - augment
@@ -70,7 +98,17 @@ stages:
     cmd: python pipeline/train_env.py
     deps:
       - pipeline/train_env.py
+      - src/diffusivegrain/__init__.py
+      - src/diffusivegrain/config.py
+      - src/diffusivegrain/datasets
+      - src/diffusivegrain/geometry.py
       - src/diffusivegrain/predictors
+      - src/diffusivegrain/raw
+      - src/diffusivegrain/rig
+      - src/diffusivegrain/tracking.py
+      - src/diffusivegrain/training
+      - src/diffusivegrain/utils
+      - src/diffusivegrain/vision
       - processed/manipulator.h5
     params:
       - train_env
@@ -78,12 +116,25 @@ stages:
     outs:
       - models/env:
           persist: true   # resumes from the latest checkpoint after an interruption
+    metrics:
+      - reports/${size}/train_env_metrics.json:
+          cache: false
 
   train_robot:
     cmd: python pipeline/train_robot.py
     deps:
       - pipeline/train_robot.py
+      - src/diffusivegrain/__init__.py
+      - src/diffusivegrain/config.py
+      - src/diffusivegrain/datasets
+      - src/diffusivegrain/geometry.py
       - src/diffusivegrain/predictors
+      - src/diffusivegrain/raw
+      - src/diffusivegrain/rig
+      - src/diffusivegrain/tracking.py
+      - src/diffusivegrain/training
+      - src/diffusivegrain/utils
+      - src/diffusivegrain/vision
       - processed/robot_augmented.h5
     params:
       - train_robot
@@ -91,19 +142,25 @@ stages:
     outs:
       - models/robot:
           persist: true
+    metrics:
+      - reports/${size}/train_robot_metrics.json:
+          cache: false
 
   pack_worldmodels:
     cmd: python pipeline/pack_worldmodels.py
     deps:
       - pipeline/pack_worldmodels.py
-      - src/diffusivegrain/worldmodels
-      - src/diffusivegrain/predictors
-      - src/diffusivegrain/datasets
-      - src/diffusivegrain/vision
-      - src/diffusivegrain/geometry.py
+      - src/diffusivegrain/__init__.py
       - src/diffusivegrain/config.py
+      - src/diffusivegrain/datasets
+      - src/diffusivegrain/geometry.py
+      - src/diffusivegrain/predictors
+      - src/diffusivegrain/raw
+      - src/diffusivegrain/rig
       - src/diffusivegrain/tracking.py
       - src/diffusivegrain/utils
+      - src/diffusivegrain/vision
+      - src/diffusivegrain/worldmodels
       - models/env
       - models/robot
       - processed/manipulator.h5
@@ -116,3 +173,124 @@ stages:
       - train_robot.out_dir
     outs:
       - models/worldmodels
+
+  train_e2e:
+    cmd: python pipeline/train_e2e.py
+    deps:
+      - pipeline/train_e2e.py
+      - src/diffusivegrain/__init__.py
+      - src/diffusivegrain/config.py
+      - src/diffusivegrain/datasets
+      - src/diffusivegrain/geometry.py
+      - src/diffusivegrain/predictors
+      - src/diffusivegrain/raw
+      - src/diffusivegrain/rig
+      - src/diffusivegrain/tracking.py
+      - src/diffusivegrain/training
+      - src/diffusivegrain/utils
+      - src/diffusivegrain/vision
+      - src/diffusivegrain/worldmodels
+      - processed/manipulator.h5
+      - processed/robot_augmented.h5
+    params:
+      - train_e2e
+      - sizes.${size}.train_e2e
+    outs:
+      - models/e2e:
+          persist: true
+    metrics:
+      - reports/${size}/train_e2e_metrics.json:
+          cache: false
+
+  train_grain:
+    cmd: python pipeline/train_grain.py
+    deps:
+      - pipeline/train_grain.py
+      - src/diffusivegrain/__init__.py
+      - src/diffusivegrain/config.py
+      - src/diffusivegrain/datasets
+      - src/diffusivegrain/geometry.py
+      - src/diffusivegrain/predictors
+      - src/diffusivegrain/raw
+      - src/diffusivegrain/rig
+      - src/diffusivegrain/tracking.py
+      - src/diffusivegrain/training
+      - src/diffusivegrain/utils
+      - src/diffusivegrain/vision
+      - src/diffusivegrain/worldmodels
+      - processed/manipulator.h5
+      - processed/robot_augmented.h5
+    params:
+      - train_grain
+      - sizes.${size}.train_grain
+    outs:
+      - models/grain:
+          persist: true
+    metrics:
+      - reports/${size}/train_grain_metrics.json:
+          cache: false
+
+  train_pose_diffusion:
+    cmd: python pipeline/train_pose_diffusion.py
+    deps:
+      - pipeline/train_pose_diffusion.py
+      - src/diffusivegrain/__init__.py
+      - src/diffusivegrain/config.py
+      - src/diffusivegrain/datasets
+      - src/diffusivegrain/geometry.py
+      - src/diffusivegrain/predictors
+      - src/diffusivegrain/raw
+      - src/diffusivegrain/rig
+      - src/diffusivegrain/tracking.py
+      - src/diffusivegrain/training
+      - src/diffusivegrain/utils
+      - src/diffusivegrain/vision
+      - src/diffusivegrain/worldmodels
+      - processed/manipulator.h5
+      - processed/robot_augmented.h5
+    params:
+      - train_pose_diffusion
+      - sizes.${size}.train_pose_diffusion
+    outs:
+      - models/pose_diffusion:
+          persist: true
+    metrics:
+      - reports/${size}/train_pose_diffusion_metrics.json:
+          cache: false
+
+  evaluate_dataset:
+    cmd: python pipeline/evaluate_dataset.py
+    deps:
+      - pipeline/evaluate_dataset.py
+      - src/diffusivegrain/__init__.py
+      - src/diffusivegrain/config.py
+      - src/diffusivegrain/datasets
+      - src/diffusivegrain/evaluation
+      - src/diffusivegrain/geometry.py
+      - src/diffusivegrain/predictors
+      - src/diffusivegrain/raw
+      - src/diffusivegrain/reporting
+      - src/diffusivegrain/rig
+      - src/diffusivegrain/tracking.py
+      - src/diffusivegrain/utils
+      - src/diffusivegrain/vision
+      - src/diffusivegrain/worldmodels
+      - processed/experiment.h5
+      - models/worldmodels
+      - models/e2e
+      - models/grain
+      - models/pose_diffusion
+    params:
+      - evaluate_dataset
+      - sizes.${size}.evaluate_dataset
+      - worldmodel
+    outs:
+      - reports/${size}/table3.md:
+          cache: false
+      - reports/${size}/table3.csv:
+          cache: false
+      - reports/${size}/table3.tex:
+          cache: false
+    metrics:
+      - reports/${size}/table3_metrics.json:
+          cache: false

@@ -119,9 +119,13 @@ capture:
       af_per_orientation: 5
       other_per_orientation: 3
       steps: 14
-    experiment:       # held-out robot trials with obstacles (dataset-evaluation table)
-      trials: 30
+    experiment:       # held-out robot trials with obstacles near the front legs (dataset-evaluation table)
+      trials: 60
       steps: 10
+      near_legs: 2                # 1..2 obstacles reach_mm up-slope of a front leg's hub
+      reach_mm: [40.0, 80.0]
+      lateral_jitter_mm: 25.0
+      others_max: 1               # plus up to this many anywhere up-slope
 
 preexperiments:
   figure: reports/fig3_pre_experiments.png
@@ -136,7 +140,7 @@ convert:            # raw trials -> processed/*.h5 (docs/hdf5_layout.md)
   pairs: action                      # action (before/after each action) | consecutive (every frame pair)
   state_range_mm: [-40.0, 120.0]     # [-1, 1] normalisation of heights
   delta_range_mm: [-120.0, 120.0]    # [-1, 1] normalisation of changes
-  splits: {manipulator: [0.8, 0.1, 0.1], robot: [0.8, 0.1, 0.1], experiment: [0.0, 0.0, 1.0]}
+  splits: {manipulator: [0.8, 0.1, 0.1], robot: [0.8, 0.1, 0.1], experiment: [0.0, 0.5, 0.5]}   # experiment: validation | test trials
   split_seed: 0
   compression: lzf                   # none | lzf | gzipN (measured: benchmarks/bench_convert.py)
   workers: 2
@@ -172,6 +176,43 @@ train_robot:        # f_r: U-Net (paper Table 5 values; sizes override)
   train: {epochs: 50, batch_size: 1, lr: 1.0e-4, weight_decay: 1.0e-4, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 1, keep_last: 2}
   eval: {n_samples: 64, batch_size: 16, every: 1, n_figures: 4}
 
+train_e2e:          # E2E-Diffusion: f_e's conditional U-Net diffusion on manipulator + robot trials (whole next image)
+  data: [processed/manipulator.h5, processed/robot_augmented.h5]
+  out_dir: models/e2e
+  normalizer: {delta_compand_mm: null}
+  unet: {base_channels: 64, channel_mults: [1, 2, 4, 8, 16], num_res_blocks: 2, dropout: 0.1, time_emb_dim: 32, activation: relu}
+  diffusion: {num_train_timesteps: 150, beta_start: 0.0001, beta_end: 0.025, beta_schedule: linear, prediction_type: epsilon, loss: mse, sampler: ddpm, num_inference_steps: 150, ddim_eta: 0.0}
+  train: {epochs: 100, batch_size: 1, lr: 1.0e-5, weight_decay: 1.0e-5, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 1, keep_last: 2}
+  eval: {n_samples: 64, batch_size: 16, sampler: ddim, num_inference_steps: 10, seed: 0, every: 1, n_figures: 4}
+
+train_grain:        # GRAIN: ViT on depth + action image; robot head on robot data, obstacle head on manipulator data
+  out_dir: models/grain
+  robot: {data: processed/robot_augmented.h5}
+  obstacles: {data: processed/manipulator.h5}
+  vit: {patch: 16, dim: 768, depth: 6, heads: 6, mlp_ratio: 4.0, dropout: 0.0}   # paper-facts
+  train: {epochs: 100, batch_size: 16, lr: 1.0e-4, weight_decay: 1.0e-4, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 10, keep_last: 2, lr_schedule: cosine, warmup_steps: 100}
+
+train_pose_diffusion:   # Pose-Diffusion: f_r and f_e retrained on poses (vector DDPMs), batch 16
+  out_dir: models/pose_diffusion
+  robot: {data: processed/robot_augmented.h5}
+  obstacles: {data: processed/manipulator.h5}
+  mlp: {hidden: 256, layers: 4, time_emb_dim: 32}
+  diffusion: {num_train_timesteps: 150, beta_start: 0.0001, beta_end: 0.025, beta_schedule: linear, prediction_type: sample, loss: mse, sampler: ddim, num_inference_steps: 10, ddim_eta: 0.0}
+  train: {epochs: 200, batch_size: 16, lr: 1.0e-3, weight_decay: 1.0e-5, grad_clip: 1.0, num_workers: 0, seed: 0, amp: false, checkpoint_every: 50, keep_last: 2, lr_schedule: cosine, warmup_steps: 100, ema_decay: 0.99}
+  eval: {sampler: ddim, num_inference_steps: 10, seed: 0}
+
+evaluate_dataset:   # Table 3 on the experiment set: validation trials for choices, test trials for the table
+  data: processed/experiment.h5
+  methods:          # registry name: world-model file (null: needs none)
+    e2e_diffusion: models/e2e/e2e_diffusion.pt
+    pose_diffusion: models/pose_diffusion/pose_diffusion.pt
+    grain: models/grain/grain.pt
+    diffusivegrain: models/worldmodels/diffusivegrain.pt
+    diffusivegrain_no_eaa: models/worldmodels/diffusivegrain.pt
+    no_change: null
+  n_boot: 2000
+  limit: null
+
 pack_worldmodels:   # trained predictors -> self-describing world-model files
   out_dir: models/worldmodels
 
@@ -184,9 +225,9 @@ worldmodel:         # inference options of the image world models (planner, eval
 sizes:
   paper:
     sim:
-      frames_per_action: 10   # video-like sub-action frames: ~24k manipulator images (paper: 24,590)
+      frames_per_action: 10   # video-like sub-action frames, for figures; the predictors learn whole actions
     capture: {}
-    convert: {resolution: 400, pairs: consecutive}
+    convert: {resolution: 400, pairs: action}
     augment: {}
     train_env: {}
     train_robot: {}
@@ -202,6 +243,17 @@ sizes:
       diffusion: {prediction_type: sample, loss: mse}
       train: {epochs: 30, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
       eval: {every: 10, n_samples: null}
+    train_e2e:       # f_e's default recipe, on both datasets
+      normalizer: {delta_compand_mm: 10.0}
+      unet: {base_channels: 8, num_res_blocks: 1}
+      diffusion: {prediction_type: sample, loss: mse}
+      train: {epochs: 30, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
+      eval: {every: 10, n_samples: null}
+    train_grain:     # scaled down for the CPU: 36 patches of 16 px at 96 px
+      vit: {dim: 128, depth: 4, heads: 4}
+      train: {epochs: 40, batch_size: 16, lr: 5.0e-4, ema_decay: 0.99}
+    train_pose_diffusion: {}
+    evaluate_dataset: {}
     train_robot:     # chosen by measurement, see the #5 closing note: companded changes, cosine LR +
                      # weight EMA, 50 epochs x 68 batches of 4 (42 robot trials)
       normalizer: {delta_compand_mm: 10.0}
@@ -213,11 +265,22 @@ sizes:
         pre_spacing: {repeats: 3, lone_trials: 3, directions: [fore_aft, lateral, fore_aft_up]}
         manipulator: {both_legs_per_orientation: 24, single_leg_per_orientation: 4, steps: 8}   # 96 trials
         robot: {af_per_orientation: 4, other_per_orientation: 2, steps: 8}                       # 42 trials
-        experiment: {trials: 12, steps: 8}
+        experiment: {trials: 48, steps: 8}     # 24 validation + 24 test trials
   smoke:
     sim: {}
     augment: {}
     convert: {resolution: 32}
+    train_e2e:
+      unet: {base_channels: 4, channel_mults: [1, 2], num_res_blocks: 1}
+      train: {epochs: 1, batch_size: 4, lr: 1.0e-3, max_train_batches: 4, max_val_batches: 2}
+      eval: {n_samples: 4, num_inference_steps: 5, n_figures: 2}
+    train_grain:
+      vit: {dim: 32, depth: 1, heads: 2}
+      train: {epochs: 1, max_train_batches: 4, max_val_batches: 2}
+    train_pose_diffusion:
+      mlp: {hidden: 32, layers: 1}
+      train: {epochs: 1, max_train_batches: 4, max_val_batches: 2}
+    evaluate_dataset: {n_boot: 200, limit: 8}
     train_env:
       unet: {base_channels: 4, channel_mults: [1, 2], num_res_blocks: 1}
       train: {epochs: 1, batch_size: 4, lr: 1.0e-3, max_train_batches: 4, max_val_batches: 2}
@@ -232,4 +295,4 @@ sizes:
         pre_robot: {trials_per_action: 1, steps: 1}
         manipulator: {both_legs_per_orientation: 1, single_leg_per_orientation: 0, steps: 3}
         robot: {af_per_orientation: 1, other_per_orientation: 0, steps: 3}
-        experiment: {trials: 2, steps: 3}
+        experiment: {trials: 4, steps: 3}

@@ -17,7 +17,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from predictors.synthetic import MM_PER_PX, SyntheticDataset, blob_poses  # noqa: E402
 
-from diffusivegrain.predictors.stages import run_stage  # noqa: E402
+from diffusivegrain.training.stages import run_stage  # noqa: E402
 
 ENV = {"unet": {"base_channels": 8, "channel_mults": [1, 2, 4, 8, 16], "num_res_blocks": 1, "dropout": 0.1,
                 "time_emb_dim": 32, "activation": "relu"},

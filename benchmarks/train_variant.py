@@ -23,7 +23,7 @@ from diffusivegrain.config import deep_merge, load_params
 from diffusivegrain.datasets import DepthActionDataset
 from diffusivegrain.predictors.checkpoint import file_hash
 from diffusivegrain.predictors.normalizer import Normalizer
-from diffusivegrain.predictors.stages import STAGES, run_stage
+from diffusivegrain.training.stages import STAGES, run_stage
 from diffusivegrain.vision import poses_from_height
 
 

@@ -5,7 +5,7 @@ Resumes from the latest checkpoint in `train_robot.out_dir` after an interruptio
 """
 import sys
 
-from diffusivegrain.predictors.stages import stage_main
+from diffusivegrain.training.stages import stage_main
 
 if __name__ == "__main__":
     stage_main("robot", sys.argv[1] if len(sys.argv) > 1 else "params.yaml")

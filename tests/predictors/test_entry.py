@@ -8,7 +8,7 @@ import numpy as np
 import yaml
 
 from diffusivegrain.predictors import load_predictor
-from diffusivegrain.predictors.stages import stage_main
+from diffusivegrain.training.stages import stage_main
 
 from .synthetic import NORM, SyntheticDataset
 

@@ -6,7 +6,7 @@ from diffusivegrain.predictors.figures import ENV_COLUMNS, sample_figure
 from diffusivegrain.predictors.metrics import (env_metrics, mean_displacement_per_action, obstacle_errors,
                                                track_obstacles,
                                                robot_metrics)
-from diffusivegrain.predictors.stages import figure_rows, run_stage
+from diffusivegrain.training.stages import figure_rows, run_stage
 
 from .common import tiny_env, tiny_robot
 from .synthetic import MM_PER_PX, SyntheticDataset, blob_poses

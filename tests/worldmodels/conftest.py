@@ -40,3 +40,28 @@ def dg(spec):
     torch.manual_seed(0)
     return DiffusiveGRAIN(tiny_env(), tiny_robot(), spec, {"env": "md5:e", "robot": "md5:r"},
                           sampler="ddim", num_inference_steps=3, seed=0, batch_size=8)
+
+
+@pytest.fixture(scope="session")
+def processed(tmp_path_factory):
+    from .data import build
+
+    return build(tmp_path_factory.mktemp("wm"))
+
+
+def stage_params(processed, tmp_path, stage: str) -> dict:
+    """The smoke size's params for ``stage``, pointed at the tiny data and a temp model folder."""
+    from diffusivegrain.config import deep_merge
+
+    import yaml
+    from pathlib import Path
+
+    raw = yaml.safe_load(Path(__file__).parents[2].joinpath("params.yaml").read_text())
+    p = deep_merge({k: v for k, v in raw.items() if k not in ("size", "sizes")}, raw["sizes"]["smoke"])
+    p["size"] = "smoke"
+    sec = p[stage]
+    for part in ("robot", "obstacles"):
+        if part in sec:
+            sec[part]["data"] = str(processed / Path(sec[part]["data"]).name)
+    sec["out_dir"] = str(tmp_path / Path(sec["out_dir"]).name)
+    return p

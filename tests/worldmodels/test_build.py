@@ -40,5 +40,6 @@ def test_pack_checks_hash_and_spec(tmp_path):
 
 def test_world_model_options_refuse_unknown_keys():
     assert world_model_options({"worldmodel": {"sampler": "ddim", "seed": None}}) == {"sampler": "ddim"}
+    assert world_model_options({"worldmodel": {"sampler": "ddim", "seed": 0}}, "no_change") == {}
     with pytest.raises(ValueError, match="worldmodel.*'steps'"):
         world_model_options({"worldmodel": {"steps": 3}})

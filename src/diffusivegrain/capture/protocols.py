@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..geometry import ROBOT_ACTIONS, TANK_MM
+from ..geometry import ROBOT_ACTIONS, TANK_MM, leg_hubs
 from ..rig.base import ActionCommand, ObstacleSpec, TrialSetup
 
 PROTOCOLS = ("pre_spacing", "pre_robot", "manipulator", "robot", "experiment")
@@ -199,24 +199,49 @@ def robot(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
 
 
 def experiment(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
-    """Held-out robot trials with 1-5 obstacles and random actions (the dataset-evaluation set)."""
+    """Held-out robot trials with obstacles and random actions (the dataset-evaluation set).
+
+    As in the paper's tasks, obstacles sit where the legs' avalanches reach them: 1..``near_legs``
+    obstacles are centred ``reach_mm`` up-slope of a front leg's hub (the manipulator set excavates
+    40-95 mm down-slope of an obstacle), ``lateral_jitter_mm`` of lateral spread; up to
+    ``others_max`` more lie anywhere in the up-slope field."""
     w = "experiment"
     n = _require(p, "trials", w)
     steps = _require(p, "steps", w, minimum=1)
     kind = p.get("obstacle_kind", "hemisphere")
     if kind not in ("hemisphere", "rock"):
         raise ProtocolError(f"params: capture.protocols.experiment.obstacle_kind must be hemisphere or rock, got {kind!r}")
+    reach = tuple(float(v) for v in p.get("reach_mm", [40.0, 80.0]))
+    if len(reach) != 2 or not 0 <= reach[0] <= reach[1]:
+        raise ProtocolError(f"params: capture.protocols.experiment.reach_mm must be [min, max] mm, got {reach!r}")
+    jitter = float(p.get("lateral_jitter_mm", 25.0))
+    near_max = int(p.get("near_legs", 2))
+    others_max = int(p.get("others_max", 1))
     specs = []
     names = list(ROBOT_ACTIONS)
     for i in range(n):
         rng = _rng(seed, w, i)
         orient = float(rng.choice([0.0, 15.0, 30.0]) * rng.choice([-1, 1]))
         start = (float(rng.uniform(200, 400)), float(rng.uniform(110, 170)))
-        keep = [(start[0], start[1], 150.0), (start[0], start[1] + 150, 60.0)]
-        obstacles = _random_obstacles(rng, 1, 5, kind, (20.0, 27.0), (60, 540, 200, 540), keep)
+        heading = math.pi / 2 + math.radians(orient)
+        pose = (start[0], start[1], heading)
+        body = [(start[0], start[1], 110.0)]
+        near: list[ObstacleSpec] = []
+        k = int(rng.integers(1, near_max + 1)) if near_max > 0 else 0
+        for leg_action in rng.permutation(["LFE", "RFE"])[:k]:  # the front legs alone
+            r = float(rng.uniform(20.0, 27.0))
+            hx, hy = leg_hubs("robot", pose, str(leg_action))[0]
+            d = float(rng.uniform(*reach))
+            x = hx + float(rng.normal(0.0, jitter / 2))
+            y = hy + d
+            if all(math.hypot(x - o.x_mm, y - o.y_mm) >= r + o.radius_mm * 1.4 + 2 for o in near) \
+                    and 60 + r <= x <= 540 - r and y <= 540 - r:
+                near.append(ObstacleSpec(x, y, kind, r, int(rng.integers(0, 2**31 - 1))))
+        keep = body + [(o.x_mm, o.y_mm, o.radius_mm * 1.4 + 29) for o in near]
+        rest = _random_obstacles(rng, 1 if not near else 0, max(min(others_max, 5 - len(near)), 1 if not near else 0), kind, (20.0, 27.0), (60, 540, 200, 540), keep)
         actions = tuple(ActionCommand(names[int(rng.integers(6))]) for _ in range(steps))
-        setup = TrialSetup("robot", slope_deg, obstacles, orient, start, _terrain_seed(seed, w, i))
-        specs.append(TrialSpec(w, i, seed, setup, actions, {"orientation_deg": orient}))
+        setup = TrialSetup("robot", slope_deg, tuple(near) + rest, orient, start, _terrain_seed(seed, w, i))
+        specs.append(TrialSpec(w, i, seed, setup, actions, {"orientation_deg": orient, "near_legs": len(near)}))
     return specs
 
 

@@ -2,7 +2,7 @@
 
 Layout of a checkpoint dict (``FORMAT_VERSION`` 1)::
 
-    kind            "env" | "robot"
+    kind            a key of ``KINDS``: "env" | "robot" | "grain" | "pose_diffusion"
     config          predictor config (nested dict, see EnvPredictorConfig / RobotPredictorConfig)
     normalizer      Normalizer.to_dict()
     dataset_hash    hash of the training HDF5 file
@@ -25,8 +25,19 @@ import torch
 from ..utils.atomic import atomic_path
 from .base import Predictor
 from .env_predictor import EnvPredictor, EnvPredictorConfig
+from .grain import GRAINConfig, GRAINPredictor
 from .normalizer import Normalizer
+from .pose_diffusion import PoseDiffusionConfig, PoseDiffusionPredictor
 from .robot_predictor import RobotPredictor, RobotPredictorConfig
+
+# Every trainable network by checkpoint ``kind``: (model class, config class). A new model is its
+# own file plus one entry here.
+KINDS: dict[str, tuple[type[Predictor], type]] = {
+    "env": (EnvPredictor, EnvPredictorConfig),
+    "robot": (RobotPredictor, RobotPredictorConfig),
+    "grain": (GRAINPredictor, GRAINConfig),
+    "pose_diffusion": (PoseDiffusionPredictor, PoseDiffusionConfig),
+}
 
 FORMAT_VERSION = 1
 REQUIRED = ("format_version", "kind", "config", "normalizer", "dataset_hash", "epoch", "model")
@@ -68,6 +79,14 @@ def file_hash(path: str | os.PathLike, algo: str = "md5", chunk: int = 1 << 22) 
         while b := f.read(chunk):
             h.update(b)
     return f"{algo}:{h.hexdigest()}"
+
+
+def files_hash(paths) -> str:
+    """``file_hash`` of one file; of several (trained on together), the md5 of their hashes in order."""
+    paths = [paths] if isinstance(paths, (str, os.PathLike)) else list(paths)
+    if len(paths) == 1:
+        return file_hash(paths[0])
+    return "md5:" + hashlib.md5("|".join(file_hash(p) for p in paths).encode()).hexdigest()
 
 
 def check_config(ckpt: dict, expected: dict, path: str | os.PathLike = "<checkpoint>",
@@ -116,17 +135,16 @@ def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
             raise CheckpointError(path, k, "missing")
     if ckpt["format_version"] != FORMAT_VERSION:
         raise CheckpointError(path, "format_version", f"{ckpt['format_version']} != {FORMAT_VERSION}")
-    if ckpt["kind"] not in ("env", "robot"):
-        raise CheckpointError(path, "kind", f"unknown kind {ckpt['kind']!r}")
+    if ckpt["kind"] not in KINDS:
+        raise CheckpointError(path, "kind", f"unknown kind {ckpt['kind']!r} (known: {sorted(KINDS)})")
     return ckpt
 
 
 def build_predictor(config: dict, kind: str, normalizer: Normalizer) -> Predictor:
-    if kind == "env":
-        return EnvPredictor(EnvPredictorConfig(**config), normalizer)
-    if kind == "robot":
-        return RobotPredictor(RobotPredictorConfig(**config), normalizer)
-    raise ValueError(f"unknown predictor kind {kind!r}")
+    if kind not in KINDS:
+        raise ValueError(f"unknown predictor kind {kind!r} (known: {sorted(KINDS)})")
+    model_cls, cfg_cls = KINDS[kind]
+    return model_cls(cfg_cls(**config), normalizer)
 
 
 def load_state_into(model: Predictor, state: dict, path: str | os.PathLike) -> None:
@@ -175,12 +193,12 @@ def predictor_from_part(part: dict, path: str | os.PathLike, inference: dict | N
     for k in PART_FIELDS:
         if k not in part:
             raise CheckpointError(path, k, "missing")
-    if part["kind"] not in ("env", "robot"):
-        raise CheckpointError(path, "kind", f"unknown kind {part['kind']!r}")
+    if part["kind"] not in KINDS:
+        raise CheckpointError(path, "kind", f"unknown kind {part['kind']!r} (known: {sorted(KINDS)})")
     config = part["config"]
     if inference:
-        if part["kind"] != "env":
-            raise ValueError(f"{path}: inference overrides only apply to the env predictor")
+        if "diffusion" not in config:
+            raise ValueError(f"{path}: inference overrides only apply to diffusion predictors, not {part['kind']!r}")
         config = {**config, "diffusion": {**config["diffusion"], **inference}}
     try:
         normalizer = Normalizer.from_dict(part["normalizer"])

@@ -52,6 +52,7 @@ class WorldModel(ABC):
     name: ClassVar[str]  # registry name (set by ``registry.register``)
     uses_images: ClassVar[bool]  # True: needs ``height_mm`` in the states it is given
     parts: ClassVar[tuple[str, ...]] = ()  # trained networks in the model file
+    option_keys: ClassVar[tuple[str, ...]] = ()  # inference options its constructor takes
 
     def __init__(self, input_spec: "InputSpec | None") -> None:
         self.input_spec = input_spec

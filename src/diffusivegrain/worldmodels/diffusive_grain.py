@@ -58,6 +58,7 @@ class _ImageStep(WorldModel):
     """Shared inference options of the diffusion-based image methods."""
 
     uses_images = True
+    option_keys = ("sampler", "num_inference_steps", "seed", "batch_size", "device")
 
     def __init__(self, input_spec: InputSpec | None, sampler: str | None = None, num_inference_steps: int | None = None,
                  seed: int = 0, batch_size: int = 64, device: str = "cpu"):

@@ -26,14 +26,14 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from ..predictors.base import Predictor
+from ..predictors.checkpoint import build_predictor
+from ..predictors.diffusion import make_scheduler
+from ..predictors.figures import ENV_COLUMNS, ROBOT_COLUMNS, sample_figure
+from ..predictors.metrics import PosesFn, env_metrics, mean_displacement_per_action, robot_metrics
+from ..predictors.normalizer import Normalizer
+from ..predictors.training import TrainConfig, fit, setup_distributed
 from ..utils.atomic import atomic_path, write_json_atomic
-from .base import Predictor
-from .checkpoint import build_predictor
-from .diffusion import make_scheduler
-from .figures import ENV_COLUMNS, ROBOT_COLUMNS, sample_figure
-from .metrics import PosesFn, env_metrics, mean_displacement_per_action, robot_metrics
-from .normalizer import Normalizer
-from .training import TrainConfig, fit, setup_distributed
 
 STAGES = {"env": "train_env", "robot": "train_robot"}
 
@@ -103,11 +103,13 @@ def run_key(predictor: Predictor, tcfg: TrainConfig, dataset_hash: str) -> str:
 def run_stage(kind: str, section: dict, size: str, train_ds: Dataset, val_ds: Dataset | None,
               normalizer: Normalizer, dataset_hash: str, poses_fn: PosesFn | None = None,
               mm_per_px: float | None = None, track: bool = True, params_to_log: dict | None = None,
-              stop_after_epochs: int | None = None) -> dict[str, Any]:
-    """Build, train (resuming), evaluate and log one predictor. Returns the final metrics."""
+              stop_after_epochs: int | None = None, stage: str | None = None) -> dict[str, Any]:
+    """Build, train (resuming), evaluate and log one predictor. Returns the final metrics.
+    ``stage``: the DVC stage it runs for (default: ``STAGES[kind]``; E2E-Diffusion trains an env
+    predictor in its own stage)."""
     if kind not in STAGES:
         raise ValueError(f"kind must be one of {sorted(STAGES)}, got {kind!r}")
-    stage = STAGES[kind]
+    stage = stage or STAGES[kind]
     out_dir = Path(section.get("out_dir", f"models/{kind}"))
     tcfg = TrainConfig.from_dict(dict(section.get("train", {})))
     ev = dict(section.get("eval", {}))
@@ -184,31 +186,46 @@ def _vision_poses_fn() -> PosesFn | None:
     return poses_from_height
 
 
-def stage_main(kind: str, params_path: str = "params.yaml", track: bool = True) -> dict[str, Any]:
-    """Entry for pipeline/train_{env,robot}.py: params -> datasets -> run_stage.
+def stage_main(kind: str, params_path: str = "params.yaml", track: bool = True, stage: str | None = None) -> dict[str, Any]:
+    """Entry for pipeline/train_{env,robot,e2e}.py: params -> datasets -> run_stage.
 
-    Reads ``section['data']`` (HDF5 from issue 4) through ``DepthActionDataset(path, split)``; the
-    normaliser and ``mm_per_px`` come from the file's attributes.
+    Reads ``section['data']`` (one HDF5 file, or a list trained on together: E2E-Diffusion) through
+    ``DepthActionDataset(path, split)``; the normaliser and ``mm_per_px`` come from the files'
+    attributes, which must agree.
     """
     import h5py
+    from torch.utils.data import ConcatDataset
 
     from ..config import load_params
-    from ..datasets import DepthActionDataset  # issue 4
-    from .checkpoint import file_hash
+    from ..datasets import DepthActionDataset
+    from ..predictors.checkpoint import files_hash
 
     params = load_params(params_path)
-    stage = STAGES[kind]
+    stage = stage or STAGES[kind]
     section = params[stage]
-    path = Path(section["data"])
-    with h5py.File(path, "r") as f:
-        attrs = {k: f.attrs[k] for k in f.attrs}
-    normalizer = Normalizer.from_dict({**attrs, **dict(section.get("normalizer") or {})})
-    mm_per_px = float(attrs["mm_per_px"]) if "mm_per_px" in attrs else section.get("eval", {}).get("mm_per_px")
+    paths = [Path(p) for p in (section["data"] if isinstance(section["data"], list) else [section["data"]])]
+    attrs = []
+    for path in paths:
+        with h5py.File(path, "r") as f:
+            attrs.append({k: f.attrs[k] for k in f.attrs})
+    for path, a in zip(paths[1:], attrs[1:]):
+        for k in ("resolution", "mm_per_px", "tank_mm", "state_range_mm", "delta_range_mm"):
+            if not np.array_equal(np.asarray(a[k]), np.asarray(attrs[0][k])):
+                raise ValueError(f"{path}: attribute {k!r} = {a[k]!r} differs from {paths[0]} ({attrs[0][k]!r})")
+    normalizer = Normalizer.from_dict({**attrs[0], **dict(section.get("normalizer") or {})})
+    mm_per_px = float(attrs[0]["mm_per_px"]) if "mm_per_px" in attrs[0] else section.get("eval", {}).get("mm_per_px")
     poses_fn = _vision_poses_fn()
     if poses_fn is None:
         print(f"{stage}: diffusivegrain.vision.poses_from_height not found; cm metrics skipped")
-    final = run_stage(kind, section, params["size"], DepthActionDataset(path, split="train", normalizer=normalizer),
-                      DepthActionDataset(path, split="val", normalizer=normalizer), normalizer, file_hash(path), poses_fn, mm_per_px, track=track,
-                      params_to_log={stage: section, "size": params["size"]})
+
+    def split(name: str):
+        ds = [DepthActionDataset(p, split=name, normalizer=normalizer) for p in paths]
+        return ds[0] if len(ds) == 1 else ConcatDataset(ds)
+
+    final = run_stage(kind, section, params["size"], split("train"), split("val"), normalizer, files_hash(paths),
+                      poses_fn, mm_per_px, track=track, params_to_log={stage: section, "size": params["size"]},
+                      stage=stage)
+    from ..utils.repo import reports_dir
+    write_json_atomic(reports_dir(params) / f"{stage}_metrics.json", final)  # declared in dvc.yaml
     print(json.dumps(final, indent=2, sort_keys=True))
     return final
