@@ -68,6 +68,7 @@ stages:
       - processed/manipulator.h5
       - processed/robot.h5
       - processed/experiment.h5
+      - processed/spacing.h5
     metrics:
       - processed/convert_report.json:
           cache: false
@@ -293,4 +294,36 @@ stages:
           cache: false
     metrics:
       - reports/${size}/table3_metrics.json:
+          cache: false
+
+  fig10:
+    cmd: python pipeline/fig10.py
+    deps:
+      - pipeline/fig10.py
+      - src/diffusivegrain/__init__.py
+      - src/diffusivegrain/config.py
+      - src/diffusivegrain/datasets
+      - src/diffusivegrain/evaluation
+      - src/diffusivegrain/geometry.py
+      - src/diffusivegrain/predictors
+      - src/diffusivegrain/raw
+      - src/diffusivegrain/reporting
+      - src/diffusivegrain/rig
+      - src/diffusivegrain/tracking.py
+      - src/diffusivegrain/utils
+      - src/diffusivegrain/vision
+      - src/diffusivegrain/worldmodels
+      - processed/spacing.h5
+      - raw
+      - models/worldmodels
+      - models/grain
+    params:
+      - fig10
+      - worldmodel
+      - capture.raw_dir
+    outs:
+      - reports/${size}/fig10_error_vs_gap.png:
+          cache: false
+    metrics:
+      - reports/${size}/fig10_metrics.json:
           cache: false

@@ -125,7 +125,7 @@ capture:
       near_legs: 2                # 1..2 obstacles reach_mm up-slope of a front leg's hub
       reach_mm: [40.0, 80.0]
       lateral_jitter_mm: 25.0
-      others_max: 1               # plus up to this many anywhere up-slope
+      others_max: 0               # plus up to this many anywhere up-slope (1: 29 % of observations move, 0: 45 %)
 
 preexperiments:
   figure: reports/fig3_pre_experiments.png
@@ -133,14 +133,14 @@ preexperiments:
 
 convert:            # raw trials -> processed/*.h5 (docs/hdf5_layout.md)
   out_dir: processed
-  datasets: [manipulator, robot, experiment]
+  datasets: [manipulator, robot, experiment, spacing]   # spacing: the pre-experiment spacing trials (Fig. 10, held out)
   report: processed/convert_report.json
   resolution: 96                     # output images (paper: 400x400)
   vision_px: 200                     # grid on which poses are read, independent of resolution
   pairs: action                      # action (before/after each action) | consecutive (every frame pair)
   state_range_mm: [-40.0, 120.0]     # [-1, 1] normalisation of heights
   delta_range_mm: [-120.0, 120.0]    # [-1, 1] normalisation of changes
-  splits: {manipulator: [0.8, 0.1, 0.1], robot: [0.8, 0.1, 0.1], experiment: [0.0, 0.5, 0.5]}   # experiment: validation | test trials
+  splits: {manipulator: [0.8, 0.1, 0.1], robot: [0.8, 0.1, 0.1], experiment: [0.0, 0.5, 0.5], spacing: [0.0, 0.0, 1.0]}   # experiment: validation | test trials
   split_seed: 0
   compression: lzf                   # none | lzf | gzipN (measured: benchmarks/bench_convert.py)
   workers: 2
@@ -213,6 +213,11 @@ evaluate_dataset:   # Table 3 on the experiment set: validation trials for choic
   n_boot: 2000
   limit: null
 
+fig10:              # error against obstacle gap: GRAIN's obstacle head and f_e on the spacing trials
+  data: processed/spacing.h5
+  diffusivegrain: models/worldmodels/diffusivegrain.pt
+  grain: models/grain/grain.pt
+
 pack_worldmodels:   # trained predictors -> self-describing world-model files
   out_dir: models/worldmodels
 
@@ -265,7 +270,7 @@ sizes:
         pre_spacing: {repeats: 3, lone_trials: 3, directions: [fore_aft, lateral, fore_aft_up]}
         manipulator: {both_legs_per_orientation: 24, single_leg_per_orientation: 4, steps: 8}   # 96 trials
         robot: {af_per_orientation: 4, other_per_orientation: 2, steps: 8}                       # 42 trials
-        experiment: {trials: 48, steps: 8}     # 24 validation + 24 test trials
+        experiment: {trials: 64, steps: 8}     # 32 validation + 32 test trials
   smoke:
     sim: {}
     augment: {}

@@ -216,7 +216,7 @@ def experiment(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
         raise ProtocolError(f"params: capture.protocols.experiment.reach_mm must be [min, max] mm, got {reach!r}")
     jitter = float(p.get("lateral_jitter_mm", 25.0))
     near_max = int(p.get("near_legs", 2))
-    others_max = int(p.get("others_max", 1))
+    others_max = int(p.get("others_max", 0))
     specs = []
     names = list(ROBOT_ACTIONS)
     for i in range(n):

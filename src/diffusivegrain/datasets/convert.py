@@ -28,8 +28,10 @@ from ..geometry import ACTION_IDS
 from .action_image import ActionImageSpec, action_image
 from .h5io import MAX_OBSTACLES, SCHEMA_VERSION, H5Writer
 
-DATASETS = ("manipulator", "robot", "experiment")
-KIND = {"manipulator": "manipulator", "robot": "robot", "experiment": "robot"}
+DATASETS = ("manipulator", "robot", "experiment", "spacing")
+KIND = {"manipulator": "manipulator", "robot": "robot", "experiment": "robot", "spacing": "manipulator"}
+# The raw protocol each dataset is converted from (the pre-experiment spacing trials: Fig. 10, held out)
+PROTOCOL = {"spacing": "pre_spacing"}
 
 
 class ConvertError(RuntimeError):
@@ -254,10 +256,11 @@ def trial_paths(raw_root: Path, dataset: str) -> list[tuple[str, Path]]:
         manifest = load_manifest(raw_root)
     except RawFormatError as e:
         raise ConvertError(f"{e} (run the capture stage first)") from None
-    ids = (manifest.get("protocols") or {}).get(dataset)
+    protocol = PROTOCOL.get(dataset, dataset)
+    ids = (manifest.get("protocols") or {}).get(protocol)
     if ids is None:
-        raise ConvertError(f"{raw_root / 'manifest.json'}: no protocol {dataset!r} in the capture plan")
-    return [(tid, raw_root / dataset / tid) for tid in sorted(ids)]
+        raise ConvertError(f"{raw_root / 'manifest.json'}: no protocol {protocol!r} in the capture plan")
+    return [(tid, raw_root / protocol / tid) for tid in sorted(ids)]
 
 
 def convert_dataset(raw_root: str | Path, out_path: str | Path, dataset: str, cfg: ConvertConfig,
