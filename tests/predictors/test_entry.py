@@ -1,4 +1,5 @@
 """pipeline/train_*.py through stage_main, with a stand-in for the issue-4 datasets module."""
+import json
 import sys
 import types
 from pathlib import Path
@@ -44,8 +45,10 @@ def test_stage_main_smoke(tmp_path, monkeypatch):
         "sizes": {"paper": {}, "default": {}, "smoke": {}},
     }
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
+    monkeypatch.chdir(tmp_path)  # the stage writes reports/<size>/ relative to the working directory
     final = stage_main("robot", str(tmp_path / "params.yaml"), track=False)
     assert final["epoch"] == 1 and np.isfinite(final["train_loss"])
+    assert json.loads((tmp_path / "reports" / "smoke" / "train_robot_metrics.json").read_text())["epoch"] == 1
     p = load_predictor(tmp_path / "models" / "model.pt", map_location="cpu")
     assert p.normalizer.state_range_mm == tuple(NORM["state_range_mm"])
     # the params' normaliser reaches the datasets and travels with the model

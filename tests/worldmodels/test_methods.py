@@ -25,9 +25,11 @@ def _check(model, samples, n_obstacles):
 
 
 @pytest.mark.parametrize("stage,method", [("train_grain", "grain"), ("train_pose_diffusion", "pose_diffusion")])
-def test_pose_output_methods_train_save_load_predict(processed, tmp_path, stage, method):
+def test_pose_output_methods_train_save_load_predict(processed, tmp_path, monkeypatch, stage, method):
     p = stage_params(processed, tmp_path, stage)
+    monkeypatch.chdir(tmp_path)  # reports/<size>/ is relative to the working directory
     metrics = stage_main(stage, p, track=False)
+    assert (tmp_path / "reports" / "smoke" / f"{stage}_metrics.json").is_file()
     assert set(metrics) == {"robot", "obstacles"} and all("val_err_cm" in m for m in metrics.values())
     path = Path(p[stage]["out_dir"]) / f"{method}.pt"
     d = read_world_model_file(path)
