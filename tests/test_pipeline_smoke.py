@@ -31,13 +31,16 @@ def test_dvc_repro_smoke(tmp_path):
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     for out in ("raw/manifest.json", "reports/fig3_pre_experiments.png", "reports/pre_experiments.json",
                 "processed/manipulator.h5", "processed/robot_augmented.h5", "models/env/model.pt",
-                "models/robot/model.pt"):
+                "models/robot/model.pt", "models/worldmodels/diffusivegrain.pt", "models/grain/grain.pt",
+                "models/pose_diffusion/pose_diffusion.pt", "models/e2e/e2e_diffusion.pt", "reports/smoke/table3.md",
+                "reports/smoke/table3_metrics.json", "reports/smoke/fig10_error_vs_gap.png"):
         assert (repo / out).exists(), out
     import mlflow
 
     mlflow.set_tracking_uri(f"sqlite:///{repo / 'mlflow.db'}")
     runs = mlflow.search_runs(experiment_names=["diffusivegrain"])
-    assert set(runs["tags.dvc.stage"]) == {"capture", "preexperiments", "convert", "augment", "train_env", "train_robot"}
+    stages = set(yaml.safe_load((repo / "dvc.yaml").read_text())["stages"])
+    assert set(runs["tags.dvc.stage"]) == stages  # every stage logs its run
     assert set(runs["tags.size"]) == {"smoke"}
     again = subprocess.run(["dvc", "status"], cwd=repo, env=env, capture_output=True, text=True)
     assert "up to date" in again.stdout
