@@ -4,17 +4,24 @@
 sizes:
   paper:
     sim:
-      frames_per_action: 10   # video-like sub-action frames: ~24k manipulator images (paper: 24,590)
+      frames_per_action: 10   # video-like sub-action frames, for figures; the predictors learn whole actions
     capture: {}
-    convert: {resolution: 400, pairs: consecutive, compression: gzip1}   # 178 vs 226 kB/frame with lzf (bench_convert.py)
+    convert: {resolution: 400, pairs: action, compression: gzip1}   # 178 vs 226 kB/frame with lzf (bench_convert.py)
     augment: {}
     train_env: {}
     train_robot: {}
+    train_e2e: {}
+    train_grain: {}
+    train_pose_diffusion: {}
+    evaluate_dataset: {}
+    planning: {mode: exhaustive, sampler: {sampler: ddpm, num_inference_steps: 150}}   # the paper's planner
+    policy: {}
+    deploy: {}
   default:
     sim: {}
     augment: {}
     convert: {resolution: 96}
-    train_env:       # chosen by measurement, see the #5 closing note: x0 prediction + MSE (L1 gave the
+    train_env:       # chosen by measurement (benchmarks/train_variant.py): x0 prediction + MSE (L1 gave the
                      # per-pixel median, which drops the moved obstacle; epsilon left noise that hid
                      # 98 % of obstacles), companded changes, cosine LR + weight EMA
       normalizer: {delta_compand_mm: 10.0}
@@ -22,18 +29,34 @@ sizes:
       diffusion: {prediction_type: sample, loss: mse}
       train: {epochs: 30, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
       eval: {every: 10, n_samples: null}
-    train_robot:     # chosen by measurement, see the #5 closing note: companded changes, cosine LR +
+    train_robot:     # chosen by measurement (benchmarks/train_variant.py): companded changes, cosine LR +
                      # weight EMA, 50 epochs x 68 batches of 4 (42 robot trials)
       normalizer: {delta_compand_mm: 10.0}
       unet: {base_channels: 8}
       train: {epochs: 50, batch_size: 4, lr: 1.0e-3, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.99}
       eval: {every: 10, n_samples: null}
+    train_e2e:       # f_e's default recipe, on both datasets
+      normalizer: {delta_compand_mm: 10.0}
+      unet: {base_channels: 8, num_res_blocks: 1}
+      diffusion: {prediction_type: sample, loss: mse}
+      train: {epochs: 30, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
+      eval: {every: 10, n_samples: null}
+    train_grain:     # scaled down for the CPU: 36 patches of 16 px at 96 px
+      vit: {dim: 128, depth: 4, heads: 4}
+      train: {epochs: 40, batch_size: 16, lr: 5.0e-4, ema_decay: 0.99}
+    train_pose_diffusion: {}
+    evaluate_dataset: {}
+    planning: {}
+    policy:
+      trials: {manipulation: 3, locomotion: 3, loco_manipulation: 3}
+      ood: {trials: 2}
+    deploy: {}
     capture:
       protocols:
         pre_spacing: {repeats: 3, lone_trials: 3, directions: [fore_aft, lateral, fore_aft_up]}
         manipulator: {both_legs_per_orientation: 24, single_leg_per_orientation: 4, steps: 8}   # 96 trials
         robot: {af_per_orientation: 4, other_per_orientation: 2, steps: 8}                       # 42 trials
-        experiment: {trials: 12, steps: 8}
+        experiment: {trials: 64, steps: 8}     # 32 validation + 32 test trials
   smoke:
     sim: {}
     augment: {}
@@ -46,10 +69,27 @@ sizes:
       unet: {base_channels: 4, channel_mults: [1, 2], num_res_blocks: 1}
       train: {epochs: 1, batch_size: 4, lr: 1.0e-3, max_train_batches: 4, max_val_batches: 2}
       eval: {n_samples: 4, n_figures: 2}
+    train_e2e:
+      unet: {base_channels: 4, channel_mults: [1, 2], num_res_blocks: 1}
+      train: {epochs: 1, batch_size: 4, lr: 1.0e-3, max_train_batches: 4, max_val_batches: 2}
+      eval: {n_samples: 4, num_inference_steps: 5, n_figures: 2}
+    train_grain:
+      vit: {dim: 32, depth: 1, heads: 2}
+      train: {epochs: 1, max_train_batches: 4, max_val_batches: 2}
+    train_pose_diffusion:
+      mlp: {hidden: 32, layers: 1}
+      train: {epochs: 1, max_train_batches: 4, max_val_batches: 2}
+    evaluate_dataset: {n_boot: 200, limit: 8}
+    planning: {beam_width: 2, sampler: {num_inference_steps: 2}}
+    policy:
+      trials: {manipulation: 1, locomotion: 1, loco_manipulation: 1}
+      ood: {trials: 1, slopes_deg: [20.0]}
+      max_steps: {manipulation: 3, locomotion: 3, loco_manipulation: 3}
+    deploy: {max_steps: 3}
     capture:
       protocols:
         pre_spacing: {repeats: 1, lone_trials: 1, gaps_cm: [0, 8]}
         pre_robot: {trials_per_action: 1, steps: 1}
         manipulator: {both_legs_per_orientation: 1, single_leg_per_orientation: 0, steps: 3}
         robot: {af_per_orientation: 1, other_per_orientation: 0, steps: 3}
-        experiment: {trials: 2, steps: 3}
+        experiment: {trials: 4, steps: 3}

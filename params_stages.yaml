@@ -127,9 +127,13 @@ capture:
       af_per_orientation: 5
       other_per_orientation: 3
       steps: 14
-    experiment:       # held-out robot trials with obstacles (dataset-evaluation table)
-      trials: 30
+    experiment:       # held-out robot trials with obstacles near the front legs (dataset-evaluation table)
+      trials: 60
       steps: 10
+      near_legs: 2                # 1..2 obstacles reach_mm up-slope of a front leg's hub
+      reach_mm: [40.0, 80.0]
+      lateral_jitter_mm: 25.0
+      others_max: 0               # plus up to this many anywhere up-slope (1: 29 % of observations move, 0: 45 %)
 
 preexperiments:     # writes reports/<size>/fig3_pre_experiments.png and pre_experiments.json
   analysis_px: 400
@@ -137,14 +141,14 @@ preexperiments:     # writes reports/<size>/fig3_pre_experiments.png and pre_exp
 convert:            # raw trials -> processed/*.h5 (docs/hdf5_layout.md)
   raw_dirs: [raw]                    # raw folders read side by side: raw (simulated) and/or raw_real/<session>
   out_dir: processed
-  datasets: [manipulator, robot, experiment]
+  datasets: [manipulator, robot, experiment, spacing]   # spacing: the pre-experiment spacing trials (Fig. 10, held out)
   track: {max_turn_deg: 30.0, decisive_mm: 8.0}   # robot heading through a trial (vision/track.py)
   resolution: 96                     # output images (paper: 400x400)
   vision_px: 200                     # grid on which poses are read, independent of resolution
   pairs: action                      # action (before/after each action) | consecutive (every frame pair)
   state_range_mm: [-40.0, 120.0]     # [-1, 1] normalisation of heights
   delta_range_mm: [-120.0, 120.0]    # [-1, 1] normalisation of changes
-  splits: {manipulator: [0.8, 0.1, 0.1], robot: [0.8, 0.1, 0.1], experiment: [0.0, 0.0, 1.0]}
+  splits: {manipulator: [0.8, 0.1, 0.1], robot: [0.8, 0.1, 0.1], experiment: [0.0, 0.5, 0.5], spacing: [0.0, 0.0, 1.0]}   # experiment: validation | test trials
   split_seed: 0
   compression: lzf                   # none | lzf | gzipN (measured: benchmarks/bench_convert.py)
   workers: 2
@@ -179,3 +183,86 @@ train_robot:        # f_r: U-Net (paper Table 5 values; sizes override)
   train: {epochs: 50, batch_size: 1, lr: 1.0e-4, weight_decay: 1.0e-4, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 1, keep_last: 2}
   eval: {n_samples: 64, batch_size: 16, every: 1, n_figures: 4}
 
+train_e2e:          # E2E-Diffusion: f_e's conditional U-Net diffusion on manipulator + robot trials (whole next image)
+  data: [processed/manipulator.h5, processed/robot_augmented.h5]
+  out_dir: models/e2e
+  normalizer: {delta_compand_mm: null}
+  unet: {base_channels: 64, channel_mults: [1, 2, 4, 8, 16], num_res_blocks: 2, dropout: 0.1, time_emb_dim: 32, activation: relu}
+  diffusion: {num_train_timesteps: 150, beta_start: 0.0001, beta_end: 0.025, beta_schedule: linear, prediction_type: epsilon, loss: mse, sampler: ddpm, num_inference_steps: 150, ddim_eta: 0.0}
+  train: {epochs: 100, batch_size: 1, lr: 1.0e-5, weight_decay: 1.0e-5, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 1, keep_last: 2}
+  eval: {n_samples: 64, batch_size: 16, sampler: ddim, num_inference_steps: 10, seed: 0, every: 1, n_figures: 4}
+
+train_grain:        # GRAIN: ViT on depth + action image; robot head on robot data, obstacle head on manipulator data
+  out_dir: models/grain
+  robot: {data: processed/robot_augmented.h5}
+  obstacles: {data: processed/manipulator.h5}
+  vit: {patch: 16, dim: 768, depth: 6, heads: 6, mlp_ratio: 4.0, dropout: 0.0}   # paper-facts
+  train: {epochs: 100, batch_size: 16, lr: 1.0e-4, weight_decay: 1.0e-4, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 10, keep_last: 2, lr_schedule: cosine, warmup_steps: 100}
+
+train_pose_diffusion:   # Pose-Diffusion: f_r and f_e retrained on poses (vector DDPMs), batch 16
+  out_dir: models/pose_diffusion
+  robot: {data: processed/robot_augmented.h5}
+  obstacles: {data: processed/manipulator.h5}
+  mlp: {hidden: 256, layers: 4, time_emb_dim: 32}
+  diffusion: {num_train_timesteps: 150, beta_start: 0.0001, beta_end: 0.025, beta_schedule: linear, prediction_type: sample, loss: mse, sampler: ddim, num_inference_steps: 10, ddim_eta: 0.0}
+  train: {epochs: 200, batch_size: 16, lr: 1.0e-3, weight_decay: 1.0e-5, grad_clip: 1.0, num_workers: 0, seed: 0, amp: false, checkpoint_every: 50, keep_last: 2, lr_schedule: cosine, warmup_steps: 100, ema_decay: 0.99}
+  eval: {sampler: ddim, num_inference_steps: 10, seed: 0}
+
+evaluate_dataset:   # Table 3 on the experiment set: validation trials for choices, test trials for the table
+  data: processed/experiment.h5
+  methods:          # registry name: world-model file (null: needs none)
+    e2e_diffusion: models/e2e/e2e_diffusion.pt
+    pose_diffusion: models/pose_diffusion/pose_diffusion.pt
+    grain: models/grain/grain.pt
+    diffusivegrain: models/worldmodels/diffusivegrain.pt
+    diffusivegrain_no_eaa: models/worldmodels/diffusivegrain.pt
+    no_change: null
+  n_boot: 2000
+  limit: null
+
+fig10:              # error against obstacle gap: GRAIN's obstacle head and f_e on the spacing trials
+  data: processed/spacing.h5
+  diffusivegrain: models/worldmodels/diffusivegrain.pt
+  grain: models/grain/grain.pt
+
+pack_worldmodels:   # trained predictors -> self-describing world-model files
+  out_dir: models/worldmodels
+
+worldmodel:         # inference options of the image world models (planner, evaluation); no retraining
+  sampler: ddim
+  num_inference_steps: 10
+  seed: 0
+  batch_size: 64
+
+planning:           # paper Sec. "Policy Planning and Execution" and appendix D (costs)
+  costs: {w1: 0.6, w2: 0.4, w3: 0.8, w4: 0.2, w5: 0.4, w6: 0.6, alpha: 4.0, beta_rad: 0.7853981633974483,
+          length_unit_mm: 10.0, min_distance_mm: 1.0}   # lengths in cm, the unit of the paper's MAE
+  horizon: 4
+  gamma: 0.8
+  mode: beam                  # exhaustive (paper: all 6^4 sequences) | beam (efficient default) | greedy
+  beam_width: 2               # beam: the K best partial sequences kept per level (6 + 3 * 6K steps); measured: benchmarks/bench_planner.py
+  batch_size: 256             # states per world-model call
+  sampler: {sampler: ddim, num_inference_steps: 3}    # f_e's sampler while planning (measured: benchmarks/bench_planner.py)
+
+policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
+  seed: 0
+  rollouts_dir: rollouts
+  world_models: {DiffusiveGRAIN: models/worldmodels/diffusivegrain.pt, GRAIN: models/grain/grain.pt}
+  trials: {manipulation: 10, locomotion: 10, loco_manipulation: 10}   # per task and method (paper: 10)
+  ood: {trials: 20, slopes_deg: [16.0, 20.0, 24.0], obstacle_kind: rock}   # per slope (paper: 20)
+  slope_deg: 20.0
+  # Thresholds and step limits (the paper gives none): see README "Policy tasks".
+  target_half_mm: 30.0        # locomotion target: a 6 cm square (the robot is 15 cm wide)
+  line_ahead_mm: 90.0         # manipulation line: 9 cm up-slope of the robot's start, ahead of its front legs
+  line_tolerance_mm: 20.0     # an obstacle is below the line when its centre is < 2 cm above it (~its radius)
+  max_steps: {manipulation: 12, locomotion: 20, loco_manipulation: 20}
+  failure: {stall_steps: 3, stall_mm: 3.0, stall_deg: 3.0, wall_margin_mm: 40.0}
+  filmstrip_panels: 5
+
+deploy:             # one task in closed loop on rig.type (sim; real: a person runs it); dvc's stage: the simulator
+  task: locomotion
+  index: 0                    # which seeded initial condition of the task
+  method: DiffusiveGRAIN
+  out_dir: deploy_runs
+  max_steps: 20
+  workspace_mm: [40.0, 560.0, 40.0, 560.0]   # x0, x1, y0, y1: the robot's centre must stay inside

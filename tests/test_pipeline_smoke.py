@@ -17,7 +17,9 @@ def test_dvc_repro_smoke(tmp_path):
     for out in ("raw/manifest.json", "reports/smoke/fig3_pre_experiments.png", "reports/smoke/pre_experiments.json",
                 "reports/smoke/convert_report.json", "reports/smoke/README.md", "reports/smoke/summary.json",
                 "processed/manipulator.h5", "processed/robot_augmented.h5", "models/env/model.pt",
-                "models/robot/model.pt"):
+                "models/robot/model.pt", "models/worldmodels/diffusivegrain.pt", "models/grain/grain.pt",
+                "models/pose_diffusion/pose_diffusion.pt", "models/e2e/e2e_diffusion.pt", "reports/smoke/table3.md",
+                "reports/smoke/table3_metrics.json", "reports/smoke/fig10_error_vs_gap.png"):
         assert (repo / out).exists(), out
     for committed in (ROOT / "reports/default").iterdir():  # a smoke run never overwrites the default's reports
         assert (repo / "reports/default" / committed.name).read_bytes() == committed.read_bytes(), committed.name
@@ -33,6 +35,6 @@ def test_dvc_repro_smoke(tmp_path):
     assert set(stages["tags.mlflow.parentRunId"]) == {parent.iloc[0]["run_id"]}
     convert = stages[stages["tags.dvc.stage"] == "convert"].iloc[0]["run_id"]
     samples = {a.path for a in mlflow.MlflowClient().list_artifacts(convert, "samples")}
-    assert samples == {f"samples/{d}_samples.png" for d in ("manipulator", "robot", "experiment")}  # real names
+    assert samples == {f"samples/{d}_samples.png" for d in ("manipulator", "robot", "experiment", "spacing")}  # real names
     again = subprocess.run(["dvc", "status"], cwd=repo, env=env, capture_output=True, text=True)
     assert "up to date" in again.stdout

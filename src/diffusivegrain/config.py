@@ -198,6 +198,16 @@ class ExperimentProtocolParams(ProtocolParams):
     trials: NonNegInt
     steps: PosInt
     obstacle_kind: Literal["hemisphere", "rock"] = None
+    near_legs: PosInt = None
+    reach_mm: Annotated[list[NonNeg], Field(min_length=2, max_length=2)] = None
+    lateral_jitter_mm: NonNeg = None
+    others_max: NonNegInt = None
+
+    @model_validator(mode="after")
+    def _reach_ordered(self):
+        if self.reach_mm is not None and self.reach_mm[0] > self.reach_mm[1]:
+            raise ValueError("reach_mm: [low, high] with low <= high")
+        return self
 
 
 class ProtocolsParams(Section):
@@ -377,6 +387,145 @@ class TrainRobotParams(Section):
     eval: EvalParams = None
 
 
+# --- baselines, world models, dataset evaluation ---------------------------------------------------
+class TrainE2EParams(TrainEnvParams):
+    data: Annotated[list[str], Field(min_length=1)] = None
+
+
+class DataParams(Section):
+    data: str = None
+
+
+class ViTParams(Section):
+    patch: PosInt = None
+    dim: PosInt = None
+    depth: PosInt = None
+    heads: PosInt = None
+    mlp_ratio: Pos = None
+    dropout: Annotated[float, Field(ge=0, lt=1)] = None
+
+
+class TrainGrainParams(Section):
+    out_dir: str = None
+    robot: DataParams = None
+    obstacles: DataParams = None
+    vit: ViTParams = None
+    train: TrainParams = None
+
+
+class MLPParams(Section):
+    hidden: PosInt = None
+    layers: PosInt = None
+    time_emb_dim: PosInt = None
+
+
+class TrainPoseDiffusionParams(Section):
+    out_dir: str = None
+    robot: DataParams = None
+    obstacles: DataParams = None
+    mlp: MLPParams = None
+    diffusion: DiffusionParams = None
+    train: TrainParams = None
+    eval: EvalParams = None
+
+
+class EvaluateDatasetParams(Section):
+    data: str = None
+    methods: dict[str, str | None] = None
+    n_boot: PosInt = None
+    limit: PosInt | None = None
+
+
+class Fig10Params(Section):
+    data: str = None
+    diffusivegrain: str = None
+    grain: str = None
+
+
+class PackWorldModelsParams(Section):
+    out_dir: str = None
+
+
+class WorldModelParams(Section):
+    sampler: Literal["ddpm", "ddim", "dpm"] = None
+    num_inference_steps: PosInt = None
+    seed: int = None
+    batch_size: PosInt = None
+    device: str | None = None
+
+
+# --- planning, policy execution, deploy ------------------------------------------------------------
+class CostParams(Section):
+    w1: NonNeg = None
+    w2: NonNeg = None
+    w3: NonNeg = None
+    w4: NonNeg = None
+    w5: NonNeg = None
+    w6: NonNeg = None
+    alpha: NonNeg = None
+    beta_rad: Annotated[float, Field(gt=0, le=3.141592653589793)] = None
+    length_unit_mm: Pos = None
+    min_distance_mm: Pos = None
+
+
+class SamplerParams(Section):
+    sampler: Literal["ddpm", "ddim", "dpm"] = None
+    num_inference_steps: PosInt = None
+
+
+class PlanningParams(Section):
+    costs: CostParams = None
+    horizon: PosInt = None
+    gamma: Annotated[float, Field(gt=0, le=1)] = None
+    mode: Literal["exhaustive", "beam", "greedy"] = None
+    beam_width: PosInt = None
+    batch_size: PosInt = None
+    sampler: SamplerParams = None
+
+
+class TaskCounts(Section):
+    manipulation: NonNegInt = None
+    locomotion: NonNegInt = None
+    loco_manipulation: NonNegInt = None
+
+
+class OodParams(Section):
+    trials: NonNegInt = None
+    slopes_deg: list[Slope] = None
+    obstacle_kind: Literal["hemisphere", "rock"] = None
+
+
+class FailureParams(Section):
+    stall_steps: PosInt = None
+    stall_mm: NonNeg = None
+    stall_deg: NonNeg = None
+    wall_margin_mm: NonNeg = None
+
+
+class PolicyParams(Section):
+    seed: int = None
+    rollouts_dir: str = None
+    world_models: dict[str, str] = None
+    trials: TaskCounts = None
+    ood: OodParams = None
+    slope_deg: Slope = None
+    target_half_mm: Pos = None
+    line_ahead_mm: Pos = None
+    line_tolerance_mm: NonNeg = None
+    max_steps: TaskCounts = None
+    failure: FailureParams = None
+    filmstrip_panels: PosInt = None
+
+
+class DeployParams(Section):
+    task: Literal["manipulation", "locomotion", "loco_manipulation"] = None
+    index: NonNegInt = None
+    method: str = None
+    out_dir: str = None
+    max_steps: PosInt = None
+    workspace_mm: Annotated[list[float], Field(min_length=4, max_length=4)] = None
+
+
 # --- the whole file ------------------------------------------------------------------------------
 class Params(Section):
     """params after the size's overrides. A new section: one model above and one field here."""
@@ -389,6 +538,16 @@ class Params(Section):
     augment: AugmentParams = None
     train_env: TrainEnvParams = None
     train_robot: TrainRobotParams = None
+    train_e2e: TrainE2EParams = None
+    train_grain: TrainGrainParams = None
+    train_pose_diffusion: TrainPoseDiffusionParams = None
+    pack_worldmodels: PackWorldModelsParams = None
+    evaluate_dataset: EvaluateDatasetParams = None
+    fig10: Fig10Params = None
+    worldmodel: WorldModelParams = None
+    planning: PlanningParams = None
+    policy: PolicyParams = None
+    deploy: DeployParams = None
 
     @model_validator(mode="after")
     def _across_sections(self):

@@ -36,11 +36,12 @@ from .h5io import HEIGHT_STEP_MM, MAX_OBSTACLES, SCHEMA_VERSION, H5Writer, temp_
 class DatasetSpec:
     kind: str  # the trials' kind: manipulator | robot
     has_obstacles: bool  # its trials place obstacles (pose goals on misses / false detections per true one)
+    protocol: str | None = None  # the capture protocol it is converted from (default: its own name)
 
 
-# one line per dataset (protocol of the same name in the capture plan)
+# one line per dataset (the pre-experiment spacing trials: Fig. 10, held out from training)
 DATASETS = {"manipulator": DatasetSpec("manipulator", True), "robot": DatasetSpec("robot", False),
-            "experiment": DatasetSpec("robot", True)}
+            "experiment": DatasetSpec("robot", True), "spacing": DatasetSpec("manipulator", True, "pre_spacing")}
 
 
 class ConvertError(RuntimeError):
@@ -269,21 +270,22 @@ class ConvertResult:
 
 
 def trial_paths(raw_roots: str | Path | list, dataset: str) -> list[tuple[str, Path]]:
-    """The manifests' trials of one protocol (raw/ may hold trials of other sizes), from one raw
-    folder or several side by side (the simulated capture and real-rig sessions)."""
+    """The manifests' trials of one dataset's protocol (raw/ may hold trials of other sizes), from one
+    raw folder or several side by side (the simulated capture and real-rig sessions)."""
     roots = [Path(r) for r in raw_roots] if isinstance(raw_roots, (list, tuple)) else [Path(raw_roots)]
+    protocol = DATASETS[dataset].protocol or dataset
     out = []
     for raw_root in roots:
         try:
             manifest = load_manifest(raw_root)
         except RawFormatError as e:
             raise ConvertError(f"{e} (run the capture stage first)") from None
-        ids = (manifest.get("protocols") or {}).get(dataset)
+        ids = (manifest.get("protocols") or {}).get(protocol)
         if ids is None and len(roots) == 1:
-            raise ConvertError(f"{raw_root / 'manifest.json'}: no protocol {dataset!r} in the capture plan")
-        out += [(tid, raw_root / dataset / tid) for tid in sorted(ids or ())]
+            raise ConvertError(f"{raw_root / 'manifest.json'}: no protocol {protocol!r} in the capture plan")
+        out += [(tid, raw_root / protocol / tid) for tid in sorted(ids or ())]
     if not out:
-        raise ConvertError(f"no protocol {dataset!r} in the capture plan of {', '.join(map(str, roots))}")
+        raise ConvertError(f"no protocol {protocol!r} in the capture plan of {', '.join(map(str, roots))}")
     seen: dict[str, Path] = {}
     for tid, p in out:
         if tid in seen:
