@@ -172,6 +172,40 @@ train_robot:        # f_r: U-Net (paper Table 5 values; sizes override)
   train: {epochs: 50, batch_size: 1, lr: 1.0e-4, weight_decay: 1.0e-4, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 1, keep_last: 2}
   eval: {n_samples: 64, batch_size: 16, every: 1, n_figures: 4}
 
+planning:           # paper Sec. "Policy Planning and Execution" and appendix D (costs)
+  costs: {w1: 0.6, w2: 0.4, w3: 0.8, w4: 0.2, w5: 0.4, w6: 0.6, alpha: 4.0, beta_rad: 0.7853981633974483,
+          length_unit_mm: 10.0, min_distance_mm: 1.0}   # lengths in cm, the unit of the paper's MAE
+  horizon: 4
+  gamma: 0.8
+  mode: beam                  # exhaustive (paper: all 6^4 sequences) | beam (efficient default) | greedy
+  beam_width: 3               # beam: the K best partial sequences kept per level (6 + 3 * 6K steps)
+  batch_size: 256             # states per world-model call
+  sampler: {sampler: ddim, num_inference_steps: 10}   # f_e's sampler while planning
+
+policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
+  seed: 0
+  rollouts_dir: rollouts
+  world_models: {DiffusiveGRAIN: models/worldmodels/diffusivegrain.pt, GRAIN: models/worldmodels/grain.pt}
+  trials: {manipulation: 10, locomotion: 10, loco_manipulation: 10}   # per task and method (paper: 10)
+  ood: {trials: 20, slopes_deg: [16.0, 20.0, 24.0], obstacle_kind: rock}   # per slope (paper: 20)
+  slope_deg: 20.0
+  # Thresholds and step limits (the paper gives none): see README "Policy tasks".
+  target_half_mm: 30.0        # locomotion target: a 6 cm square (the robot is 15 cm wide)
+  line_ahead_mm: 90.0         # manipulation line: 9 cm up-slope of the robot's start, ahead of its front legs
+  line_tolerance_mm: 20.0     # an obstacle is below the line when its centre is < 2 cm above it (~its radius)
+  max_steps: {manipulation: 12, locomotion: 20, loco_manipulation: 20}
+  failure: {stall_steps: 3, stall_mm: 3.0, stall_deg: 3.0, wall_margin_mm: 40.0}
+  filmstrip_panels: 5
+
+deploy:             # one task in closed loop on rig.type (dvc's deploy stage: the simulator)
+  task: locomotion
+  index: 0                    # which seeded initial condition of the task
+  method: DiffusiveGRAIN
+  rig: sim                    # sim | real (a person runs it: operator confirmation, abort between steps)
+  out_dir: deploy_runs
+  max_steps: 20
+  workspace_mm: [40.0, 560.0, 40.0, 560.0]   # x0, x1, y0, y1: the robot's centre must stay inside
+
 sizes:
   paper:
     sim:
@@ -181,6 +215,9 @@ sizes:
     augment: {}
     train_env: {}
     train_robot: {}
+    planning: {}
+    policy: {}
+    deploy: {}
   default:
     sim: {}
     augment: {}
@@ -205,6 +242,11 @@ sizes:
         manipulator: {both_legs_per_orientation: 24, single_leg_per_orientation: 4, steps: 8}   # 96 trials
         robot: {af_per_orientation: 4, other_per_orientation: 2, steps: 8}                       # 42 trials
         experiment: {trials: 12, steps: 8}
+    planning: {}
+    policy:
+      trials: {manipulation: 3, locomotion: 3, loco_manipulation: 3}
+      ood: {trials: 2}
+    deploy: {}
   smoke:
     sim: {}
     augment: {}
@@ -224,3 +266,9 @@ sizes:
         manipulator: {both_legs_per_orientation: 1, single_leg_per_orientation: 0, steps: 3}
         robot: {af_per_orientation: 1, other_per_orientation: 0, steps: 3}
         experiment: {trials: 2, steps: 3}
+    planning: {beam_width: 2, sampler: {num_inference_steps: 2}}
+    policy:
+      trials: {manipulation: 1, locomotion: 1, loco_manipulation: 1}
+      ood: {trials: 1, slopes_deg: [20.0]}
+      max_steps: {manipulation: 3, locomotion: 3, loco_manipulation: 3}
+    deploy: {max_steps: 3}

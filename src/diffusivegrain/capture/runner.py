@@ -12,7 +12,7 @@ from concurrent.futures import FIRST_EXCEPTION, Future, ProcessPoolExecutor, wai
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Protocol, Sequence
 
 import cv2
 import numpy as np
@@ -21,7 +21,8 @@ from .. import __version__
 from ..raw import RawTrial, TrialWriter
 from ..raw.format import MANIFEST_FILE, RawFormatError
 from ..geometry import legs_for
-from ..rig.base import Rig
+from ..rig.base import ActionCommand, DepthFrame, Rig
+from ..rig.calibration import CameraCalibration
 from ..utils.atomic import write_json_atomic
 from .protocols import TrialSpec
 
@@ -46,27 +47,54 @@ class CaptureSummary:
     seconds: float = 0.0
 
 
-def capture_trial(rig: Rig, spec: TrialSpec, raw_root: Path, trial_id: str | None = None) -> Path:
-    """Run one trial and commit it; on any exception the frames so far go to ``.incomplete/``."""
+class ActionSource(Protocol):
+    """Chooses each action of a trial from what the camera shows: a fixed list or a planner."""
+
+    def next_action(self, step: int, frame: DepthFrame, calibration: CameraCalibration
+                    ) -> tuple[ActionCommand, dict | None] | None:
+        """The next command and a note recorded beside it (``plan`` in the step record), or None to stop."""
+
+
+@dataclass
+class FixedActions:
+    """A trial spec's action list, as captured for the datasets."""
+
+    actions: Sequence[ActionCommand]
+
+    def next_action(self, step, frame, calibration):
+        return (self.actions[step], None) if step < len(self.actions) else None
+
+
+def capture_trial(rig: Rig, spec: TrialSpec, raw_root: Path, trial_id: str | None = None,
+                  source: ActionSource | None = None) -> Path:
+    """Run one trial and commit it; on any exception the frames so far go to ``.incomplete/``.
+    Actions come from ``source`` (default: the spec's fixed list)."""
     trial_id = trial_id or spec.trial_id(rig.signature())
+    source = source or FixedActions(spec.actions)
     rig.reset(spec.setup)
     calib = rig.calibration()
     with TrialWriter(Path(raw_root) / spec.protocol, trial_id) as w:
         w.set_calibration(calib)
-        before = w.add_frame(rig.observe(), step=-1, phase="initial", ground_truth=rig.ground_truth())
+        frame = rig.observe()
+        before = w.add_frame(frame, step=-1, phase="initial", ground_truth=rig.ground_truth())
         t_before = w.frames[before]["timestamp"]
-        for step, cmd in enumerate(spec.actions):
+        step = 0
+        while (choice := source.next_action(step, frame, calib)) is not None:
+            cmd, note = choice
             result = rig.execute(cmd)
             during = [w.add_frame(f, step, "during") for f in result.frames]
-            after = w.add_frame(rig.observe(), step, "after", ground_truth=rig.ground_truth())
+            frame = rig.observe()
+            after = w.add_frame(frame, step, "after", ground_truth=rig.ground_truth())
             w.add_step({
                 "step": step, "action": cmd.action, "legs": list(legs_for(cmd.action)),
                 "gantry_xy_mm": list(cmd.gantry_xy_mm) if cmd.gantry_xy_mm is not None else None,
                 "orientation_deg": cmd.orientation_deg, "frame_before": before, "frame_after": after,
                 "frames_during": during, "t_start": t_before, "t_end": w.frames[after]["timestamp"],
                 "events": list(result.events), "commanded": result.commanded,
+                **({"plan": note} if note is not None else {}),
             })
             before, t_before = after, w.frames[after]["timestamp"]
+            step += 1
             if any(e in spec.stop_on for e in result.events):
                 break
         return w.commit({

@@ -1,0 +1,156 @@
+"""Closed loop on the rig interface: observe (vision), plan (world model), act, record, repeat.
+
+``PlannerSource`` is an action source for :func:`diffusivegrain.capture.runner.capture_trial`, so
+every rollout is a raw trial like any capture; the plan (chosen action, sequence, cost, predicted
+poses) is recorded beside the frames in each step's ``plan`` field.
+
+A trial ends on success, at the step limit, when the planner stops (GRAIN's greedy policy finds no
+action that lowers the cost), or on a failure read from the images (``image_events``): the robot
+no longer visible (flipped), a stall (the robot moved less than ``stall_mm`` and turned less than
+``stall_deg`` over ``stall_steps`` actions) or the robot's centre within ``wall_margin_mm`` of a wall.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import cv2
+import numpy as np
+
+from ..geometry import TANK_MM, match, wrap_angle
+from ..planning.search import state_record
+from ..rig.base import ActionCommand, DepthFrame
+from ..rig.calibration import CameraCalibration
+from ..vision import TankGrid, detect, height_map
+from ..vision.poses import VISION_PX
+from ..worldmodels import SystemState
+from .definitions import Task
+
+TRACK_GATE_MM = 80.0  # an obstacle's detection in the next frame lies within this of where it was
+
+
+@dataclass(frozen=True)
+class Limits:
+    max_steps: int
+    stall_steps: int = 3
+    stall_mm: float = 3.0
+    stall_deg: float = 3.0
+    wall_margin_mm: float = 40.0
+
+    @classmethod
+    def from_params(cls, p: dict, task: str) -> "Limits":
+        steps = p.get("max_steps", {}).get(task)
+        if not isinstance(steps, int) or steps < 1:
+            raise ValueError(f"params: policy.max_steps.{task} must be a positive integer, got {steps!r}")
+        f = p.get("failure", {})
+        return cls(steps, int(f.get("stall_steps", 3)), float(f.get("stall_mm", 3.0)),
+                   float(f.get("stall_deg", 3.0)), float(f.get("wall_margin_mm", 40.0)))
+
+
+def image_events(robots: list, limits: Limits) -> list[str]:
+    """Failures read from the robot poses seen so far (None: not visible): flip | stall | out_of_tank."""
+    if not robots:
+        return []
+    last = robots[-1]
+    if last is None:
+        return ["flip"]
+    out = []
+    m = limits.wall_margin_mm
+    if not (m <= last[0] <= TANK_MM[0] - m and m <= last[1] <= TANK_MM[1] - m):
+        out.append("out_of_tank")
+    k = limits.stall_steps
+    if len(robots) > k and robots[-1 - k] is not None:
+        a, b = np.asarray(robots[-1 - k]), np.asarray(last)
+        if (math.hypot(*(b[:2] - a[:2])) < limits.stall_mm
+                and abs(math.degrees(wrap_angle(float(b[2] - a[2])))) < limits.stall_deg):
+            out.append("stall")
+    return out
+
+
+class Observer:
+    """Depth frame -> SystemState: poses read by vision on its grid, obstacle identities tracked.
+
+    The height map is made on the vision grid and resampled to ``model_grid`` (an image world
+    model's input), as the converter makes the datasets. An obstacle hidden in one frame keeps its
+    last position; obstacles are those seen in the first frame."""
+
+    def __init__(self, model_grid: TankGrid | None = None):
+        self.model_grid = model_grid
+        self.obstacles: np.ndarray | None = None
+
+    def __call__(self, frame: DepthFrame, calib: CameraCalibration) -> SystemState:
+        vgrid = TankGrid(VISION_PX, tuple(calib.tank_size_mm))
+        hv = height_map(frame.depth, calib, vgrid)
+        st = detect(hv, vgrid)
+        seen = np.asarray(st.obstacles, float).reshape(-1, 2)
+        if self.obstacles is None:
+            self.obstacles = seen
+        else:
+            tracked = self.obstacles.copy()
+            for i, j, _ in match(tracked, seen, TRACK_GATE_MM):
+                tracked[i] = seen[j]
+            self.obstacles = tracked
+        height, mpp, mask = hv, vgrid.mm_per_px, st.robot_mask
+        if self.model_grid is not None and self.model_grid.shape != vgrid.shape:
+            g = self.model_grid
+            height = cv2.resize(hv, (g.shape[1], g.shape[0]), interpolation=cv2.INTER_AREA)
+            mask = cv2.resize(st.robot_mask.astype(np.uint8), (g.shape[1], g.shape[0]),
+                              interpolation=cv2.INTER_NEAREST).astype(bool)
+            mpp = g.mm_per_px
+        return SystemState(robot=st.robot, obstacles=self.obstacles.copy(), height_mm=height, mm_per_px=mpp,
+                           extras={"robot_mask": mask})
+
+
+@dataclass
+class StepInfo:
+    step: int
+    state: SystemState
+    cost: float
+    action: str | None
+    plan_seconds: float | None
+
+
+@dataclass
+class PlannerSource:
+    """Capture's action source driven by a planner (``plan(state) -> Plan``) on ``task``."""
+
+    task: Task
+    planner: object
+    observer: Observer
+    limits: Limits
+    on_step: Callable[[StepInfo], None] | None = None
+    before_step: Callable[[int], bool] | None = None  # False: stop before this step (operator abort)
+    robots: list = field(default_factory=list)
+    stop_reason: str | None = None
+
+    def next_action(self, step: int, frame: DepthFrame, calibration: CameraCalibration):
+        state = self.observer(frame, calibration)
+        self.robots.append(state.robot)
+        cost = float(self.task.cost([state])[0])
+        reason = self._stop(step, state)
+        if reason is None and self.before_step is not None and not self.before_step(step):
+            reason = "operator_abort"
+        if reason is not None:
+            self.stop_reason = reason
+            if self.on_step:
+                self.on_step(StepInfo(step, state, cost, None, None))
+            return None
+        plan = self.planner.plan(state)
+        if self.on_step:
+            self.on_step(StepInfo(step, state, cost, plan.action, plan.seconds))
+        if plan.action is None:
+            self.stop_reason = "no_improvement"
+            return None
+        return ActionCommand(plan.action), {**plan.summary(), "observed": state_record(state),
+                                            "observed_cost": round(cost, 6)}
+
+    def _stop(self, step: int, state: SystemState) -> str | None:
+        events = image_events(self.robots, self.limits)
+        if events:
+            return events[0]
+        if self.task.score(state.robot, state.obstacles)["success"]:
+            return "success"
+        if step >= self.limits.max_steps:
+            return "step_limit"
+        return None

@@ -1,0 +1,55 @@
+"""Score a recorded rollout from its images (as on the real rig), with the simulator's truth beside.
+
+Success, MAE, flips and stalls come from the vision module's reading of the recorded frames (the
+settled frame before the first action and after every action); ``gt_*`` fields are the same scores
+from the simulator's ground truth, a check only.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..planning.costs import CostWeights
+from ..raw import RawTrial
+from ..rig.base import DepthFrame
+from .closed_loop import Limits, Observer, image_events
+from .trials import task_from_labels
+
+FAILURES = ("flip", "stall", "out_of_tank")
+
+
+def score_rollout(path: str | Path, weights: CostWeights, limits: Limits, line_tolerance_mm: float) -> dict:
+    trial = RawTrial(path)
+    labels = trial.meta["labels"]
+    task = task_from_labels(labels, weights, line_tolerance_mm)
+    frames = [trial.steps[0]["frame_before"]] if trial.steps else [0]
+    frames += [s["frame_after"] for s in trial.steps]
+    observe = Observer()
+    robots, failure, state = [], None, None
+    for k, i in enumerate(frames):
+        state = observe(DepthFrame(trial.frame(i), trial.frames[i]["timestamp"], i), trial.calibration)
+        robots.append(state.robot)
+        ev = image_events(robots, limits)
+        if ev and failure is None:
+            failure = ev[0]
+    s = task.score(state.robot, state.obstacles)
+    rec = {"trial_id": trial.trial_id, "task": labels["task"], "method": labels["method"], "index": trial.meta["index"],
+           "slope_deg": trial.meta["slope_deg"], "steps": len(trial.steps), "failure": failure,
+           "success": bool(s["success"] and failure is None), "mae_cm": s["mae_cm"],
+           "robot_cm": s.get("robot_cm"), "obstacle_cm": s.get("obstacle_cm"),
+           "final_cost": float(task.cost([state])[0]),
+           "plan_seconds": [st["plan"]["seconds"] for st in trial.steps if "plan" in st],
+           "model_steps": [st["plan"]["model_steps"] for st in trial.steps if "plan" in st],
+           "rig_events": sorted({e for st in trial.steps for e in st["events"] if e.split(":")[0] in FAILURES})}
+    gt = {r["frame"]: r for r in trial.ground_truth}
+    last = gt.get(frames[-1])
+    if last is not None:
+        robot = None if last.get("flipped") or last["robot"] is None else last["robot"]
+        obst = np.array([[o["x"], o["y"]] for o in last["obstacles"]], float).reshape(-1, 2)
+        g = task.score(robot, obst)
+        rec.update({"gt_success": bool(g["success"] and not last.get("flipped")), "gt_mae_cm": g["mae_cm"],
+                    "gt_robot_cm": g.get("robot_cm"), "gt_obstacle_cm": g.get("obstacle_cm"),
+                    "gt_flipped": bool(last.get("flipped"))})
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in rec.items()}

@@ -1,0 +1,83 @@
+"""Closed loop on the simulated rig: planner actions recorded as raw trials, scored from the images."""
+import math
+
+import numpy as np
+import pytest
+
+from diffusivegrain.planning import CostWeights, GreedySearch, TreeSearch
+from diffusivegrain.raw import RawTrial
+from diffusivegrain.rig.base import ObstacleSpec, TrialSetup
+from diffusivegrain.capture.protocols import TrialSpec
+from diffusivegrain.sim import SimConfig, SimRig
+from diffusivegrain.tasks.closed_loop import Limits, image_events
+from diffusivegrain.tasks.definitions import Task
+from diffusivegrain.tasks.rollouts import run_rollouts
+from diffusivegrain.tasks.scoring import score_rollout
+from diffusivegrain.tasks.trials import PolicyTrial, policy_trials
+
+from planning.doubles import KinematicModel, NoChangeModel
+
+W = CostWeights()
+LIMITS = Limits(max_steps=6)
+
+
+def _locomotion_trial(target=(300.0, 215.0)):
+    task = Task("locomotion", W, target, 30.0)
+    setup = TrialSetup("robot", 20.0, (ObstacleSpec(450.0, 450.0),), 0.0, (300.0, 140.0), 3)
+    labels = {"task": "locomotion", "method": "test", "target_xy_mm": list(target), "target_half_mm": 30.0,
+              "line_y_mm": None, "slope_deg": 20.0, "obstacle_kind": "hemisphere"}
+    return PolicyTrial(TrialSpec("locomotion", 0, 0, setup, (), labels, stop_on=("flip", "out_of_tank")), task)
+
+
+def test_image_events():
+    lim = Limits(max_steps=10, stall_steps=2, stall_mm=3.0, stall_deg=3.0, wall_margin_mm=40.0)
+    assert image_events([(300, 300, 0.0), None], lim) == ["flip"]
+    assert image_events([(300, 300, 0.0), (30, 300, 0.0)], lim) == ["out_of_tank"]
+    assert image_events([(300, 300, 0.0), (301, 300, 0.01), (301, 301, 0.02)], lim) == ["stall"]
+    assert image_events([(300, 300, 0.0), (301, 300, 0.01), (301, 301, 0.2)], lim) == []  # turned: not a stall
+    assert image_events([(300, 300, 0.0), (310, 300, 0.0), (311, 300, 0.0)], lim) == []
+
+
+def test_sim_rollout_records_plans_and_reaches_an_easy_target(tmp_path):
+    rig = SimRig(SimConfig())
+    pt = _locomotion_trial()
+    with rig:
+        paths = run_rollouts(rig, [pt], lambda task: TreeSearch(KinematicModel(), task.cost, horizon=2),
+                             lambda kind: LIMITS, tmp_path, progress=False)
+        again = run_rollouts(rig, [pt], lambda task: pytest.fail("a recorded trial is not rerun"),
+                             lambda kind: LIMITS, tmp_path, progress=False)
+    assert again == paths
+    trial = RawTrial(paths[0])
+    assert 1 <= len(trial.steps) <= LIMITS.max_steps
+    for st in trial.steps:  # the plan beside the frames: the chosen action and its predicted poses
+        assert st["plan"]["action"] == st["action"] and len(st["plan"]["predicted"]) == 2
+        assert st["plan"]["model_steps"] == 6 + 36
+    rec = score_rollout(paths[0], W, LIMITS, 20.0)
+    assert rec["success"] and rec["gt_success"] and rec["failure"] is None
+    assert rec["robot_cm"] < 3.0 and abs(rec["robot_cm"] - rec["gt_robot_cm"]) < 1.0
+
+
+def test_greedy_stops_when_no_action_lowers_the_cost(tmp_path):
+    rig = SimRig(SimConfig())
+    pt = _locomotion_trial()
+    with rig:
+        [path] = run_rollouts(rig, [pt], lambda task: GreedySearch(NoChangeModel(), task.cost),
+                              lambda kind: LIMITS, tmp_path, progress=False)
+    assert len(RawTrial(path).steps) == 0  # every predicted cost equals the current one: stop
+    assert not score_rollout(path, W, LIMITS, 20.0)["success"]
+
+
+def test_policy_trials_are_paired_across_methods():
+    p = {"target_half_mm": 30.0, "line_ahead_mm": 90.0, "line_tolerance_mm": 20.0}
+    for task in ("manipulation", "locomotion", "loco_manipulation"):
+        a = policy_trials(task, 3, 0, 20.0, "GRAIN", p, W)
+        b = policy_trials(task, 3, 0, 20.0, "DiffusiveGRAIN", p, W)
+        assert [x.spec.setup for x in a] == [y.spec.setup for y in b]
+        assert [x.task for x in a] == [y.task for y in b]
+        assert len({x.spec.trial_id() for x in a + b}) == 6  # separate trials in the raw store
+        for x in a:
+            if task != "locomotion":
+                assert len(x.spec.setup.obstacles) == 4
+                assert all(o.y_mm > x.task.line_y_mm for o in x.spec.setup.obstacles)  # all start above
+            assert not x.task.score((x.spec.setup.start_xy_mm[0], x.spec.setup.start_xy_mm[1], math.pi / 2),
+                                    np.array([[o.x_mm, o.y_mm] for o in x.spec.setup.obstacles]))["success"]
