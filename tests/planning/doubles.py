@@ -21,6 +21,7 @@ class KinematicModel(WorldModel):
     uses_images = False
 
     def __init__(self, pull_mm: float = 0.0, pull_step_mm: float = 10.0):
+        super().__init__(None)
         self.pull_mm, self.pull_step_mm = pull_mm, pull_step_mm
         self.calls: list[int] = []
 
@@ -37,11 +38,3 @@ class KinematicModel(WorldModel):
                 obs[near, 1] -= self.pull_step_mm
             out.append(s.with_(robot=robot, obstacles=obs))
         return out
-
-
-class NoChangeModel(WorldModel):
-    name = "no_change"
-    uses_images = False
-
-    def step(self, states, actions):
-        return [s.with_() for s in states]

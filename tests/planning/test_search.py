@@ -8,9 +8,9 @@ import pytest
 from diffusivegrain.planning import CostWeights, GreedySearch, TreeSearch, planner_from_params
 from diffusivegrain.planning.search import ACTIONS
 from diffusivegrain.tasks.definitions import Task
-from diffusivegrain.worldmodels import SystemState
+from diffusivegrain.worldmodels import NoChange, SystemState
 
-from .doubles import KinematicModel, NoChangeModel
+from .doubles import KinematicModel
 
 TASK = Task("locomotion", CostWeights(), target_xy_mm=(360.0, 300.0))
 START = SystemState(robot=[300.0, 200.0, math.pi / 2], obstacles=[[250.0, 400.0]])
@@ -61,7 +61,7 @@ def test_greedy_moves_toward_the_target_and_stops_when_nothing_lowers_the_cost()
     ahead = Task("locomotion", CostWeights(), target_xy_mm=(300.0, 400.0))
     plan = GreedySearch(KinematicModel(), ahead.cost).plan(START)
     assert plan.action == "AF" and plan.model_steps == 6
-    stop = GreedySearch(NoChangeModel(), ahead.cost).plan(START)
+    stop = GreedySearch(NoChange(), ahead.cost).plan(START)
     assert stop.action is None and stop.sequence == []
     at_target = SystemState(robot=[300.0, 400.0, math.pi / 2], obstacles=[])
     assert GreedySearch(KinematicModel(), ahead.cost).plan(at_target).action is None  # every move leaves it
@@ -69,10 +69,10 @@ def test_greedy_moves_toward_the_target_and_stops_when_nothing_lowers_the_cost()
 
 def test_planner_from_params_and_bad_settings():
     p = {"horizon": 4, "gamma": 0.8, "beam_width": 2, "batch_size": 64}
-    assert planner_from_params(NoChangeModel(), TASK.cost, p, "beam").beam_width == 2
-    assert planner_from_params(NoChangeModel(), TASK.cost, p, "exhaustive").beam_width is None
-    assert isinstance(planner_from_params(NoChangeModel(), TASK.cost, p, "greedy"), GreedySearch)
+    assert planner_from_params(NoChange(), TASK.cost, p, "beam").beam_width == 2
+    assert planner_from_params(NoChange(), TASK.cost, p, "exhaustive").beam_width is None
+    assert isinstance(planner_from_params(NoChange(), TASK.cost, p, "greedy"), GreedySearch)
     with pytest.raises(ValueError, match="planning.mode must be"):
-        planner_from_params(NoChangeModel(), TASK.cost, p, "mcts")
+        planner_from_params(NoChange(), TASK.cost, p, "mcts")
     with pytest.raises(ValueError, match="gamma"):
-        TreeSearch(NoChangeModel(), TASK.cost, gamma=0.0)
+        TreeSearch(NoChange(), TASK.cost, gamma=0.0)

@@ -14,8 +14,9 @@ from diffusivegrain.tasks.definitions import Task
 from diffusivegrain.tasks.rollouts import run_rollouts
 from diffusivegrain.tasks.scoring import score_rollout
 from diffusivegrain.tasks.trials import PolicyTrial, policy_trials
+from diffusivegrain.worldmodels import NoChange
 
-from planning.doubles import KinematicModel, NoChangeModel
+from planning.doubles import KinematicModel
 
 W = CostWeights()
 LIMITS = Limits(max_steps=6)
@@ -61,7 +62,7 @@ def test_greedy_stops_when_no_action_lowers_the_cost(tmp_path):
     rig = SimRig(SimConfig())
     pt = _locomotion_trial()
     with rig:
-        [path] = run_rollouts(rig, [pt], lambda task: GreedySearch(NoChangeModel(), task.cost),
+        [path] = run_rollouts(rig, [pt], lambda task: GreedySearch(NoChange(), task.cost),
                               lambda kind: LIMITS, tmp_path, progress=False)
     assert len(RawTrial(path).steps) == 0  # every predicted cost equals the current one: stop
     assert not score_rollout(path, W, LIMITS, 20.0)["success"]

@@ -35,8 +35,11 @@ def task_from_labels(labels: dict, weights: CostWeights, line_tolerance_mm: floa
 
 
 def policy_trials(task: str, n: int, seed: int, slope_deg: float, method: str, p: dict, weights: CostWeights,
-                  obstacle_kind: str = "hemisphere", protocol: str | None = None) -> list[PolicyTrial]:
-    """``n`` trials of ``task``; the setup depends on (seed, task, index) only, not on ``method``."""
+                  obstacle_kind: str = "hemisphere", protocol: str | None = None,
+                  model_digest: str = "") -> list[PolicyTrial]:
+    """``n`` trials of ``task``; the setup depends on (seed, task, index) only, not on ``method``.
+    ``model_digest`` (the world-model file's hash) is part of the trial id, so a rollout recorded with
+    another model is never taken for this one's."""
     if task not in TASKS:
         raise ValueError(f"params: policy task must be one of {TASKS}, got {task!r}")
     half = float(p["target_half_mm"])
@@ -63,7 +66,7 @@ def policy_trials(task: str, n: int, seed: int, slope_deg: float, method: str, p
                 target = (start[0] + side * float(rng.uniform(60, 100)), start[1] + float(rng.uniform(0, 40)))
         labels = {"task": task, "method": method, "target_xy_mm": None if target is None else [round(v, 3) for v in target],
                   "target_half_mm": half, "line_y_mm": None if line is None else round(line, 3),
-                  "slope_deg": slope_deg, "obstacle_kind": obstacle_kind}
+                  "slope_deg": slope_deg, "obstacle_kind": obstacle_kind, "model": model_digest}
         setup = TrialSetup("robot", slope_deg, obstacles, orient, start, int(rng.integers(0, 2**31 - 1)),
                            notes=_notes(task, target, half, line))
         spec = TrialSpec(protocol or task, i, seed, setup, (), labels, stop_on=("flip", "out_of_tank"))

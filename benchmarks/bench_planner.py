@@ -1,0 +1,196 @@
+"""Planner benchmark: exhaustive (the paper's 6^4 tree) against beam search, same world model and sampler.
+
+On recorded states (settled frames of captured robot trials, read by vision like the closed loop),
+for a loco-manipulation task placed relative to each state's robot: seconds per real step
+(observation with vision + planning, the simulator's step excluded), world-model system steps and
+U-Net evaluations per real step, first-action agreement with exhaustive search and cost regret
+(exhaustive's best cost under the beam's first action minus its best cost). Also the paper-size
+exhaustive step cost in FLOPs (torch's FLOP counter on the paper's U-Nets at 400 px) and its
+projected time on one H100.
+
+    python benchmarks/bench_planner.py --model models/worldmodels/diffusivegrain.pt --raw raw --states 20
+    python benchmarks/bench_planner.py --untrained --states 2          # timing only: random weights
+
+Set OMP_NUM_THREADS=1 on a shared machine; figures are medians.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from diffusivegrain.config import load_params
+from diffusivegrain.planning import CostWeights, TreeSearch
+from diffusivegrain.raw import RawTrial, iter_trials
+from diffusivegrain.rig.base import DepthFrame
+from diffusivegrain.tasks.closed_loop import Observer
+from diffusivegrain.tasks.definitions import Task
+
+H100_BF16_DENSE_FLOPS = 989e12  # NVIDIA H100 SXM datasheet, dense BF16 tensor-core peak
+ASSUMED_UTILISATION = 0.3  # sustained fraction of peak for small-batch conv U-Nets (an assumption)
+
+
+def unet_evals_per_step(num_inference_steps: int) -> int:
+    """One DiffusiveGRAIN system step: f_r once, f_e once per sampler step."""
+    return 1 + num_inference_steps
+
+
+def untrained_diffusivegrain(params: dict, **options):
+    """The params' size architecture with random weights: timing only."""
+    from diffusivegrain.datasets.action_image import ActionImageSpec
+    from diffusivegrain.geometry import ACTION_IDS
+    from diffusivegrain.predictors import Normalizer
+    from diffusivegrain.predictors.checkpoint import build_predictor
+    from diffusivegrain.predictors.stages import predictor_config
+    from diffusivegrain.worldmodels import DiffusiveGRAIN, InputSpec
+
+    res = int(params["convert"]["resolution"])
+    spec = InputSpec.from_dict({"resolution": [res, res], "mm_per_px": 600.0 / res, "tank_mm": [600.0, 600.0],
+                                "action_image": ActionImageSpec().to_dict(), "action_ids": ACTION_IDS})
+    conv = params["convert"]
+    norm = lambda sec: Normalizer.from_dict({"state_range_mm": conv["state_range_mm"],  # noqa: E731
+                                             "delta_range_mm": conv["delta_range_mm"], **sec.get("normalizer", {})})
+    env = build_predictor(predictor_config("env", params["train_env"]), "env", norm(params["train_env"]))
+    robot = build_predictor(predictor_config("robot", params["train_robot"]), "robot", norm(params["train_robot"]))
+    return DiffusiveGRAIN(env, robot, spec, {}, **options)
+
+
+def recorded_states(raw: Path, n: int, grid) -> list:
+    """Settled frames of captured robot trials (experiment protocol first) with the robot visible."""
+    out = []
+    for proto in ("experiment", "robot"):
+        for trial in iter_trials(raw, proto):
+            for st in trial.steps:
+                obs = Observer(grid)
+                i = st["frame_after"]
+                s = obs(DepthFrame(trial.frame(i), 0.0, i), trial.calibration)
+                if s.robot is not None:
+                    out.append(s)
+                    break
+            if len(out) >= n:
+                return out
+    return out
+
+
+def task_for(state, weights: CostWeights) -> Task:
+    """Loco-manipulation relative to the robot: target 8 cm right and 4 cm up-slope, line 9 cm up-slope."""
+    x, y, _ = state.robot
+    return Task("loco_manipulation", weights, (x + 80.0, y + 40.0), 30.0, y + 90.0)
+
+
+def paper_step_flops() -> dict:
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from diffusivegrain.predictors import UNet, paper_env_unet, paper_robot_unet
+
+    res = 400
+    out = {}
+    for name, cfg, ch in (("f_e", paper_env_unet(), 5), ("f_r", paper_robot_unet(), 4)):
+        net = UNet(cfg).eval()
+        x = torch.zeros(1, ch, res, res)
+        with torch.no_grad(), FlopCounterMode(display=False) as fc:
+            net(x, torch.zeros(1, dtype=torch.long)) if cfg.time_emb_dim else net(x)
+        out[name] = fc.get_total_flops()
+    steps = 6 + 36 + 216 + 1296
+    total = steps * (150 * out["f_e"] + out["f_r"])
+    return {"f_e_flops_per_eval": out["f_e"], "f_r_flops_per_eval": out["f_r"], "system_steps": steps,
+            "unet_evals": steps * 151, "flops_per_real_step": total,
+            "h100_seconds_at_assumed_utilisation": total / (H100_BF16_DENSE_FLOPS * ASSUMED_UTILISATION),
+            "h100_seconds_at_peak": total / H100_BF16_DENSE_FLOPS, "assumed_utilisation": ASSUMED_UTILISATION}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--params", default="params.yaml")
+    g = ap.add_mutually_exclusive_group(required=True)
+    g.add_argument("--model", help="world-model file (DiffusiveGRAIN)")
+    g.add_argument("--untrained", action="store_true", help="random weights of the size's architecture (timing)")
+    ap.add_argument("--raw", default="raw", help="captured raw trials to take states from")
+    ap.add_argument("--states", type=int, default=20)
+    ap.add_argument("--beam-widths", type=int, nargs="+", default=[3])
+    ap.add_argument("--num-inference-steps", type=int, default=None, help="f_e sampler steps (both searches)")
+    ap.add_argument("--no-exhaustive", action="store_true")
+    ap.add_argument("--paper-flops", action="store_true")
+    ap.add_argument("--out", default=None, help="also write the figures here (JSON)")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    params = load_params(args.params)
+    pl = params["planning"]
+    sampler = dict(pl.get("sampler", {}))
+    if args.num_inference_steps:
+        sampler["num_inference_steps"] = args.num_inference_steps
+    opts = {**params.get("worldmodel", {}), **sampler}
+    if args.untrained:
+        model = untrained_diffusivegrain(params, **opts)
+    else:
+        from diffusivegrain.worldmodels import load_world_model
+        model = load_world_model(args.model, **opts)
+    grid = model.input_spec.grid
+    weights = CostWeights.from_params(pl["costs"])
+    states = recorded_states(Path(args.raw), args.states, grid)
+    print(f"{len(states)} recorded states from {args.raw}; sampler {sampler}")
+    per_eval = unet_evals_per_step(int(sampler["num_inference_steps"]))
+    rows = []
+    for k, s in enumerate(states):
+        task = task_for(s, weights)
+        t0 = time.perf_counter()
+        row = {"state": k}
+        if not args.no_exhaustive:
+            ex = TreeSearch(model, task.cost, pl["horizon"], pl["gamma"], None, pl["batch_size"]).plan(s)
+            row["exhaustive"] = {"action": ex.action, "cost": ex.cost, "seconds": ex.seconds,
+                                 "model_steps": ex.model_steps, "first_costs": ex.first_costs}
+        for K in args.beam_widths:
+            b = TreeSearch(model, task.cost, pl["horizon"], pl["gamma"], K, pl["batch_size"]).plan(s)
+            r = {"action": b.action, "cost": b.cost, "seconds": b.seconds, "model_steps": b.model_steps}
+            if "exhaustive" in row:
+                ex = row["exhaustive"]
+                r["agree"] = b.action == ex["action"]
+                r["regret"] = ex["first_costs"][b.action] - ex["cost"]
+                r["regret_rel"] = r["regret"] / max(abs(ex["cost"]), 1e-9)
+            row[f"beam{K}"] = r
+        row["wall"] = time.perf_counter() - t0
+        rows.append(row)
+        print(json.dumps({k2: (v if not isinstance(v, dict) else {a: b for a, b in v.items() if a != "first_costs"})
+                          for k2, v in row.items()}), flush=True)
+    # vision per observation (part of every real step)
+    trial = next(iter_trials(Path(args.raw), "experiment"))
+    i = trial.steps[0]["frame_after"]
+    frame = DepthFrame(trial.frame(i), 0.0, i)
+    vt = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        Observer(grid)(frame, trial.calibration)
+        vt.append(time.perf_counter() - t0)
+    vision_s = statistics.median(vt)
+    summary = {"states": len(rows), "sampler": sampler, "vision_seconds": vision_s,
+               "unet_evals_per_system_step": per_eval}
+    for key in (["exhaustive"] if not args.no_exhaustive else []) + [f"beam{K}" for K in args.beam_widths]:
+        sec = [r[key]["seconds"] for r in rows]
+        steps = rows[0][key]["model_steps"] if rows else 0
+        summary[key] = {"median_seconds_per_real_step": statistics.median(sec) + vision_s if sec else None,
+                        "median_plan_seconds": statistics.median(sec) if sec else None,
+                        "model_steps_per_real_step": steps, "unet_evals_per_real_step": steps * per_eval}
+        if key != "exhaustive" and not args.no_exhaustive:
+            summary[key].update({
+                "first_action_agreement": float(np.mean([r[key]["agree"] for r in rows])),
+                "median_regret": statistics.median([r[key]["regret"] for r in rows]),
+                "mean_regret": float(np.mean([r[key]["regret"] for r in rows])),
+                "median_regret_rel": statistics.median([r[key]["regret_rel"] for r in rows])})
+        summary[key]["fewer_unet_evals_than_exhaustive_ddpm150"] = (
+            (6 + 36 + 216 + 1296) * 151 / max(summary[key]["unet_evals_per_real_step"], 1))
+    if args.paper_flops:
+        summary["paper_exhaustive_ddpm150"] = paper_step_flops()
+    print(json.dumps(summary, indent=1))
+    if args.out:
+        Path(args.out).write_text(json.dumps({"summary": summary, "rows": rows}, indent=1, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

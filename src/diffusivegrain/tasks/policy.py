@@ -1,0 +1,132 @@
+"""The policy stage's batches: Table 1 (three tasks x GRAIN and DiffusiveGRAIN) and Table 2
+(out-of-distribution loco-manipulation with rocks on each slope, DiffusiveGRAIN), on shared seeds.
+
+DiffusiveGRAIN plans with ``planning.mode`` (receding horizon over its image world model); GRAIN
+plans greedily one step ahead on the same costs and stops when no action lowers the cost (it
+predicts poses, not the next image, so it is not rolled four steps forward; Hu et al. 2024).
+"""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..planning import CostWeights, GreedySearch, planner_from_params
+from ..worldmodels import WorldModel
+from .closed_loop import Limits
+from .definitions import TASKS, Task
+from .trials import PolicyTrial, policy_trials
+
+METHODS = ("GRAIN", "DiffusiveGRAIN")
+
+
+@dataclass
+class Batch:
+    name: str  # e.g. "table1-locomotion-GRAIN", "table2-16deg"
+    table: str  # table1 | table2
+    method: str
+    trials: list[PolicyTrial]
+
+
+def file_digest(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()[:16]
+
+
+def policy_batches(p: dict, weights: CostWeights, digests: dict[str, str]) -> list[Batch]:
+    """Every batch of the stage for the methods in ``digests`` (method -> model file hash)."""
+    out = []
+    for task in TASKS:
+        n = int(p["trials"][task])
+        for method in METHODS:
+            if method in digests:
+                out.append(Batch(f"table1-{task}-{method}", "table1", method,
+                                 policy_trials(task, n, p["seed"], float(p["slope_deg"]), method, p, weights,
+                                               model_digest=digests[method])))
+    ood = p["ood"]
+    if "DiffusiveGRAIN" in digests:
+        for slope in ood["slopes_deg"]:
+            out.append(Batch(f"table2-{slope:g}deg", "table2", "DiffusiveGRAIN",
+                             policy_trials("loco_manipulation", int(ood["trials"]), p["seed"], float(slope),
+                                           "DiffusiveGRAIN", p, weights, ood.get("obstacle_kind", "rock"),
+                                           protocol=f"ood_{slope:g}deg", model_digest=digests["DiffusiveGRAIN"])))
+    return out
+
+
+def planner_factory(method: str, model: WorldModel, planning: dict):
+    def make(task: Task):
+        if method == "GRAIN":
+            return GreedySearch(model, task.cost, int(planning.get("batch_size", 256)))
+        return planner_from_params(model, task.cost, planning)
+    return make
+
+
+def limits_factory(p: dict):
+    return lambda kind: Limits.from_params(p, kind)
+
+
+def load_methods(p: dict, planning: dict, worldmodel_options: dict) -> tuple[dict[str, WorldModel], dict[str, str], list[str]]:
+    """World models of ``policy.world_models`` whose files exist -> (models, file digests, missing).
+
+    DiffusiveGRAIN plans with ``planning.sampler`` over the file's own inference options."""
+    from ..worldmodels import load_world_model
+
+    models, digests, missing = {}, {}, []
+    for method in METHODS:
+        path = p["world_models"].get(method)
+        if not path or not Path(path).is_file():
+            missing.append(f"{method} ({path or 'no path in policy.world_models'})")
+            continue
+        opts = {**worldmodel_options, **planning.get("sampler", {})} if method == "DiffusiveGRAIN" else {}
+        models[method] = load_world_model(path, **opts)
+        digests[method] = file_digest(path)
+    return models, digests, missing
+
+
+def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: dict[str, str],
+                     progress: bool = True, log_batch=None) -> dict:
+    """Run every batch, score every rollout from its images, write Tables 1 and 2 and filmstrips.
+
+    ``log_batch(batch, records)``: called once per batch (one MLflow run each). Returns the summary."""
+    from ..utils.atomic import write_json_atomic
+    from ..utils.repo import reports_dir
+    from .figures import filmstrip
+    from .scoring import score_rollout
+    from .rollouts import run_rollouts
+    from .tables import summarise, table1_rows, table2_rows, write_table
+
+    p, pl = params["policy"], params["planning"]
+    weights = CostWeights.from_params(pl["costs"])
+    limits = limits_factory(p)
+    raw_root = Path(p["rollouts_dir"])
+    records: dict[str, list[dict]] = {}
+    paths: dict[str, list[Path]] = {}
+    for batch in policy_batches(p, weights, digests):
+        model = models[batch.method]
+        grid = model.input_spec.grid if getattr(model, "uses_images", False) else None
+        paths[batch.name] = run_rollouts(rig, batch.trials, planner_factory(batch.method, model, pl), limits,
+                                         raw_root, grid, progress, desc=batch.name)
+        records[batch.name] = [score_rollout(q, weights, limits(pt.task.kind), float(p["line_tolerance_mm"]))
+                               for q, pt in zip(paths[batch.name], batch.trials)]
+        if log_batch is not None:
+            log_batch(batch, records[batch.name])
+    out = reports_dir(params)
+    t1 = [r for name, rs in records.items() if name.startswith("table1") for r in rs]
+    t2 = [r for name, rs in records.items() if name.startswith("table2") for r in rs]
+    files = []
+    if t1:
+        files += write_table(table1_rows(t1), ["task", "method"], "Table 1: policy execution", out / "table1")
+        strip = [paths[n][0] for n in paths if n.startswith("table1") and paths[n]]
+        files.append(filmstrip(strip, out / "fig_policy_filmstrips.png", int(p.get("filmstrip_panels", 5))))
+    if t2:
+        files += write_table(table2_rows(t2), ["slope_deg", "method"],
+                             "Table 2: out-of-distribution loco-manipulation with rocks", out / "table2")
+        strip = [paths[n][0] for n in paths if n.startswith("table2") and paths[n]]
+        files.append(filmstrip(strip, out / "fig_ood_filmstrips.png", int(p.get("filmstrip_panels", 5))))
+    summary = {name: {k: v for k, v in summarise(rs).items()} for name, rs in records.items()}
+    write_json_atomic(out / "policy_trials.json", records)
+    write_json_atomic(out / "policy_metrics.json", summary)
+    return {"summary": summary, "files": [str(f) for f in files]}
