@@ -120,7 +120,7 @@ class PlannerSource:
     observer: Observer
     limits: Limits
     on_step: Callable[[StepInfo], None] | None = None
-    before_step: Callable[[int], bool] | None = None  # False: stop before this step (operator abort)
+    guard: Callable[[int, SystemState], str | None] | None = None  # a stop reason before this step (deploy safety)
     robots: list = field(default_factory=list)
     stop_reason: str | None = None
 
@@ -129,8 +129,8 @@ class PlannerSource:
         self.robots.append(state.robot)
         cost = float(self.task.cost([state])[0])
         reason = self._stop(step, state)
-        if reason is None and self.before_step is not None and not self.before_step(step):
-            reason = "operator_abort"
+        if reason is None and self.guard is not None:
+            reason = self.guard(step, state)
         if reason is not None:
             self.stop_reason = reason
             if self.on_step:

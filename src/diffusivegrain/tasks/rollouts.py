@@ -16,8 +16,7 @@ from .trials import PolicyTrial
 
 def run_rollouts(rig: Rig, trials: list[PolicyTrial], make_planner: Callable[[Task], object],
                  limits_for: Callable[[str], Limits], raw_root: str | Path, model_grid: TankGrid | None = None,
-                 progress: bool = True, desc: str = "rollouts",
-                 before_step: Callable[[int], bool] | None = None) -> list[Path]:
+                 progress: bool = True, desc: str = "rollouts") -> list[Path]:
     """Each trial: reset, then observe -> plan -> act until the trial ends; a trial already
     recorded (same spec, rig and model, so the same id) is kept. Returns the trial folders."""
     from tqdm import tqdm
@@ -42,7 +41,7 @@ def run_rollouts(rig: Rig, trials: list[PolicyTrial], make_planner: Callable[[Ta
                                 + (f" -> {info.action}" if info.action else ""))
 
         source = PlannerSource(pt.task, make_planner(pt.task), Observer(model_grid), limits_for(pt.task.kind),
-                               on_step=show, before_step=before_step)
+                               on_step=show)
         out.append(capture_trial(rig, pt.spec, raw_root, tid, source))
         bar.update()
     bar.close()
