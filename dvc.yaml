@@ -116,3 +116,92 @@ stages:
       - train_robot.out_dir
     outs:
       - models/worldmodels
+
+  policy:
+    cmd: python pipeline/policy.py --no-progress
+    deps:
+      - pipeline/policy.py
+      - src/diffusivegrain/planning
+      - src/diffusivegrain/tasks
+      - src/diffusivegrain/worldmodels
+      - src/diffusivegrain/predictors
+      - src/diffusivegrain/datasets
+      - src/diffusivegrain/vision
+      - src/diffusivegrain/sim
+      - src/diffusivegrain/rig
+      - src/diffusivegrain/capture
+      - src/diffusivegrain/raw
+      - src/diffusivegrain/schemas
+      - src/diffusivegrain/reporting
+      - src/diffusivegrain/geometry.py
+      - src/diffusivegrain/config.py
+      - src/diffusivegrain/tracking.py
+      - src/diffusivegrain/utils
+      - models/worldmodels
+    params:
+      - size
+      - sim
+      - sizes.${size}.sim
+      - planning
+      - sizes.${size}.planning
+      - policy
+      - sizes.${size}.policy
+      - worldmodel
+    outs:
+      - rollouts
+      - reports/${size}/table1.md:
+          cache: false
+      - reports/${size}/table1.csv:
+          cache: false
+      - reports/${size}/table1.tex:
+          cache: false
+      - reports/${size}/table2.md:
+          cache: false
+      - reports/${size}/table2.csv:
+          cache: false
+      - reports/${size}/table2.tex:
+          cache: false
+      - reports/${size}/fig_policy_filmstrips.png:
+          cache: false
+      - reports/${size}/fig_ood_filmstrips.png:
+          cache: false
+      - reports/${size}/policy_trials.json:
+          cache: false
+    metrics:
+      - reports/${size}/policy_metrics.json:
+          cache: false
+
+  deploy:
+    cmd: python pipeline/deploy.py
+    deps:
+      - pipeline/deploy.py
+      - src/diffusivegrain/deploy.py
+      - src/diffusivegrain/planning
+      - src/diffusivegrain/tasks
+      - src/diffusivegrain/worldmodels
+      - src/diffusivegrain/predictors
+      - src/diffusivegrain/datasets
+      - src/diffusivegrain/vision
+      - src/diffusivegrain/sim
+      - src/diffusivegrain/rig
+      - src/diffusivegrain/capture
+      - src/diffusivegrain/raw
+      - src/diffusivegrain/schemas
+      - src/diffusivegrain/geometry.py
+      - src/diffusivegrain/config.py
+      - src/diffusivegrain/tracking.py
+      - src/diffusivegrain/utils
+      - models/worldmodels
+    params:
+      - size
+      - sim
+      - sizes.${size}.sim
+      - planning
+      - sizes.${size}.planning
+      - policy
+      - sizes.${size}.policy
+      - deploy
+      - sizes.${size}.deploy
+      - worldmodel
+    outs:
+      - deploy_runs
