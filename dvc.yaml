@@ -121,6 +121,7 @@ stages:
     cmd: python pipeline/policy.py --no-progress
     deps:
       - pipeline/policy.py
+      - src/diffusivegrain/__init__.py
       - src/diffusivegrain/planning
       - src/diffusivegrain/tasks
       - src/diffusivegrain/worldmodels
@@ -175,6 +176,7 @@ stages:
     cmd: python pipeline/deploy.py
     deps:
       - pipeline/deploy.py
+      - src/diffusivegrain/__init__.py
       - src/diffusivegrain/deploy.py
       - src/diffusivegrain/planning
       - src/diffusivegrain/tasks

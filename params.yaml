@@ -189,7 +189,7 @@ planning:           # paper Sec. "Policy Planning and Execution" and appendix D 
   mode: beam                  # exhaustive (paper: all 6^4 sequences) | beam (efficient default) | greedy
   beam_width: 3               # beam: the K best partial sequences kept per level (6 + 3 * 6K steps)
   batch_size: 256             # states per world-model call
-  sampler: {sampler: ddim, num_inference_steps: 10}   # f_e's sampler while planning
+  sampler: {sampler: ddim, num_inference_steps: 3}    # f_e's sampler while planning (measured: benchmarks/bench_planner.py)
 
 policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
   seed: 0
@@ -224,7 +224,7 @@ sizes:
     augment: {}
     train_env: {}
     train_robot: {}
-    planning: {}
+    planning: {mode: exhaustive, sampler: {sampler: ddpm, num_inference_steps: 150}}   # the paper's planner
     policy: {}
     deploy: {}
   default:

@@ -47,7 +47,6 @@ def untrained_diffusivegrain(params: dict, **options):
     from diffusivegrain.geometry import ACTION_IDS
     from diffusivegrain.predictors import Normalizer
     from diffusivegrain.predictors.checkpoint import build_predictor
-    from diffusivegrain.predictors.stages import predictor_config
     from diffusivegrain.worldmodels import DiffusiveGRAIN, InputSpec
 
     res = int(params["convert"]["resolution"])
@@ -56,8 +55,9 @@ def untrained_diffusivegrain(params: dict, **options):
     conv = params["convert"]
     norm = lambda sec: Normalizer.from_dict({"state_range_mm": conv["state_range_mm"],  # noqa: E731
                                              "delta_range_mm": conv["delta_range_mm"], **sec.get("normalizer", {})})
-    env = build_predictor(predictor_config("env", params["train_env"]), "env", norm(params["train_env"]))
-    robot = build_predictor(predictor_config("robot", params["train_robot"]), "robot", norm(params["train_robot"]))
+    te, tr = params["train_env"], params["train_robot"]
+    env = build_predictor({"unet": dict(te["unet"]), "diffusion": dict(te["diffusion"])}, "env", norm(te))
+    robot = build_predictor({"unet": dict(tr["unet"]), "loss": tr.get("loss", "mse")}, "robot", norm(tr))
     return DiffusiveGRAIN(env, robot, spec, {}, **options)
 
 
