@@ -2,7 +2,8 @@
 
 On recorded states (settled frames of captured robot trials, read by vision like the closed loop),
 for a loco-manipulation task placed relative to each state's robot: seconds per real step
-(observation with vision + planning, the simulator's step excluded), world-model system steps and
+(observation with vision + planning, the simulator's step excluded; CPU seconds of one thread, which
+a shared machine does not inflate, and wall seconds), world-model system steps and
 U-Net evaluations per real step, first-action agreement with exhaustive search and cost regret
 (exhaustive's best cost under the beam's first action minus its best cost). Also the paper-size
 exhaustive step cost in FLOPs (torch's FLOP counter on the paper's U-Nets at 400 px) and its
@@ -142,12 +143,16 @@ def main() -> int:
         t0 = time.perf_counter()
         row = {"state": k}
         if not args.no_exhaustive:
+            c0 = time.process_time()
             ex = TreeSearch(model, task.cost, pl["horizon"], pl["gamma"], None, pl["batch_size"]).plan(s)
             row["exhaustive"] = {"action": ex.action, "cost": ex.cost, "seconds": ex.seconds,
+                                 "cpu_seconds": time.process_time() - c0,
                                  "model_steps": ex.model_steps, "first_costs": ex.first_costs}
         for K in args.beam_widths:
+            c0 = time.process_time()
             b = TreeSearch(model, task.cost, pl["horizon"], pl["gamma"], K, pl["batch_size"]).plan(s)
-            r = {"action": b.action, "cost": b.cost, "seconds": b.seconds, "model_steps": b.model_steps}
+            r = {"action": b.action, "cost": b.cost, "seconds": b.seconds, "cpu_seconds": time.process_time() - c0,
+                 "model_steps": b.model_steps}
             if "exhaustive" in row:
                 ex = row["exhaustive"]
                 r["agree"] = b.action == ex["action"]
@@ -164,17 +169,19 @@ def main() -> int:
     frame = DepthFrame(trial.frame(i), 0.0, i)
     vt = []
     for _ in range(5):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         Observer(grid)(frame, trial.calibration)
-        vt.append(time.perf_counter() - t0)
+        vt.append(time.process_time() - t0)
     vision_s = statistics.median(vt)
-    summary = {"states": len(rows), "sampler": sampler, "vision_seconds": vision_s,
+    summary = {"states": len(rows), "sampler": sampler, "vision_cpu_seconds": vision_s,
                "unet_evals_per_system_step": per_eval}
     for key in (["exhaustive"] if not args.no_exhaustive else []) + [f"beam{K}" for K in args.beam_widths]:
         sec = [r[key]["seconds"] for r in rows]
+        cpu = [r[key]["cpu_seconds"] for r in rows]
         steps = rows[0][key]["model_steps"] if rows else 0
-        summary[key] = {"median_seconds_per_real_step": statistics.median(sec) + vision_s if sec else None,
-                        "median_plan_seconds": statistics.median(sec) if sec else None,
+        summary[key] = {"median_cpu_seconds_per_real_step": statistics.median(cpu) + vision_s if cpu else None,
+                        "median_plan_wall_seconds": statistics.median(sec) if sec else None,
+                        "median_plan_cpu_seconds_1_thread": statistics.median(cpu) if cpu else None,
                         "model_steps_per_real_step": steps, "unet_evals_per_real_step": steps * per_eval}
         if key != "exhaustive" and not args.no_exhaustive:
             summary[key].update({

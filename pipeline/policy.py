@@ -43,7 +43,8 @@ def main(argv: list[str] | None = None) -> int:
                              **({"plan_seconds_median": statistics.median(secs)} if secs else {})})
 
     with rig:
-        result = run_policy_stage(params, rig, models, digests, progress=not args.no_progress, log_batch=log_batch)
+        result = run_policy_stage(params, rig, models, digests, progress=not args.no_progress, log_batch=log_batch,
+                                  missing=tuple(missing))
     for f in result["files"]:
         print(f"wrote {f}")
     return 0

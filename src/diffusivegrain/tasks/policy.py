@@ -87,10 +87,11 @@ def load_methods(p: dict, planning: dict, worldmodel_options: dict) -> tuple[dic
 
 
 def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: dict[str, str],
-                     progress: bool = True, log_batch=None) -> dict:
+                     progress: bool = True, log_batch=None, missing: tuple[str, ...] = ()) -> dict:
     """Run every batch, score every rollout from its images, write Tables 1 and 2 and filmstrips.
 
-    ``log_batch(batch, records)``: called once per batch (one MLflow run each). Returns the summary."""
+    ``log_batch(batch, records)``: called once per batch (one MLflow run each); ``missing``: methods
+    without a world model file, named in the tables. Returns the summary."""
     from ..utils.atomic import write_json_atomic
     from ..utils.repo import reports_dir
     from .figures import filmstrip
@@ -117,13 +118,17 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
     t1 = [r for name, rs in records.items() if name.startswith("table1") for r in rs]
     t2 = [r for name, rs in records.items() if name.startswith("table2") for r in rs]
     files = []
+    notes = tuple(f"not run, no world model file: {m}" for m in missing)
+    notes += (f"success from the images; Wilson 95 % interval in brackets; MAE of the final state; "
+              f"DiffusiveGRAIN plans with {pl['mode']} search, GRAIN greedily one step ahead",)
     if t1:
-        files += write_table(table1_rows(t1), ["task", "method"], "Table 1: policy execution", out / "table1")
+        files += write_table(table1_rows(t1), ["task", "method"], "Table 1: policy execution", out / "table1", notes)
         strip = [paths[n][0] for n in paths if n.startswith("table1") and paths[n]]
         files.append(filmstrip(strip, out / "fig_policy_filmstrips.png", int(p.get("filmstrip_panels", 5))))
     if t2:
         files += write_table(table2_rows(t2), ["slope_deg", "method"],
-                             "Table 2: out-of-distribution loco-manipulation with rocks", out / "table2")
+                             "Table 2: out-of-distribution loco-manipulation with rocks", out / "table2",
+                             notes)
         strip = [paths[n][0] for n in paths if n.startswith("table2") and paths[n]]
         files.append(filmstrip(strip, out / "fig_ood_filmstrips.png", int(p.get("filmstrip_panels", 5))))
     summary = {name: {k: v for k, v in summarise(rs).items()} for name, rs in records.items()}

@@ -100,11 +100,12 @@ COLUMNS = [("success (ours, Wilson 95 %)", _succ),
            ("GT check: success, MAE cm", lambda r: f"{_f(100 * r['gt_success'], 0)} %, {_pm(r['gt_mae_cm'], r['gt_mae_std_cm'])}")]
 
 
-def write_table(rows: list[dict], keys: list[str], title: str, out_stem: Path) -> list[Path]:
-    """``out_stem``.md / .csv / .tex, each written atomically."""
+def write_table(rows: list[dict], keys: list[str], title: str, out_stem: Path, notes: tuple[str, ...] = ()) -> list[Path]:
+    """``out_stem``.md / .csv / .tex, each written atomically; ``notes`` go under the title."""
     heads = keys + [c for c, _ in COLUMNS]
     cells = [[str(r[k]) for k in keys] + [fn(r) for _, fn in COLUMNS] for r in rows]
-    md = [f"# {title}", "", f"**{BANNER}**", "", "| " + " | ".join(heads) + " |",
+    md = [f"# {title}", "", f"**{BANNER}**", "", *[f"- {n}" for n in notes], *([""] if notes else []),
+          "| " + " | ".join(heads) + " |",
           "|" + "---|" * len(heads)] + ["| " + " | ".join(c) + " |" for c in cells]
     buf = io.StringIO()
     flat = [k for k in rows[0] if k != "failures"] if rows else []
@@ -113,7 +114,7 @@ def write_table(rows: list[dict], keys: list[str], title: str, out_stem: Path) -
     for r in rows:
         w.writerow([r[k] for k in flat] + [r["failures"][f] for f in ("flip", "stall", "out_of_tank")] + ["SIMULATED"])
     esc = lambda t: t.replace("%", r"\%").replace("±", r"$\pm$").replace("_", r"\_").replace("–", "--")  # noqa: E731
-    tex = [r"% " + BANNER, r"\begin{tabular}{" + "l" * len(heads) + "}", r"\hline",
+    tex = [r"% " + BANNER, *[r"% " + esc(n) for n in notes], r"\begin{tabular}{" + "l" * len(heads) + "}", r"\hline",
            " & ".join(esc(h) for h in heads) + r" \\", r"\hline"]
     tex += [" & ".join(esc(c) for c in row) + r" \\" for row in cells]
     tex += [r"\hline", r"\end{tabular}", rf"% {esc(title)} (SIMULATED)"]
