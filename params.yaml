@@ -206,11 +206,10 @@ policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
   failure: {stall_steps: 3, stall_mm: 3.0, stall_deg: 3.0, wall_margin_mm: 40.0}
   filmstrip_panels: 5
 
-deploy:             # one task in closed loop on rig.type (dvc's deploy stage: the simulator)
+deploy:             # one task in closed loop on rig.type (sim; real: a person runs it); dvc's stage: the simulator
   task: locomotion
   index: 0                    # which seeded initial condition of the task
   method: DiffusiveGRAIN
-  rig: sim                    # sim | real (a person runs it: operator confirmation, abort between steps)
   out_dir: deploy_runs
   max_steps: 20
   workspace_mm: [40.0, 560.0, 40.0, 560.0]   # x0, x1, y0, y1: the robot's centre must stay inside

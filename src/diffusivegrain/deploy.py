@@ -1,7 +1,8 @@
 """Deploy: one task in closed loop on ``rig.type`` with the trained world model.
 
-    python -m diffusivegrain.deploy                      # params.deploy on the simulator (the dvc stage)
+    python -m diffusivegrain.deploy                      # params.deploy on rig.type (default: the simulator)
     python -m diffusivegrain.deploy --rig real           # the physical rig (rig.real): a person runs it
+    python -m diffusivegrain.deploy --rig sim            # the dvc stage
 
 The task is one of the policy's seeded initial conditions (``deploy.task``, ``deploy.index``); the
 method is ``deploy.method`` (DiffusiveGRAIN plans with ``planning``; GRAIN greedily).
@@ -113,11 +114,11 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--params", default="params.yaml")
-    ap.add_argument("--rig", choices=("sim", "real"), help="override deploy.rig")
+    ap.add_argument("--rig", choices=("sim", "real"), help="override rig.type")
     args = ap.parse_args(argv)
     params = load_params(args.params)
     d = params["deploy"]
-    kind = args.rig or d["rig"]
+    kind = args.rig or params["rig"]["type"]
     models, digests, missing = load_methods({**params["policy"], "world_models": {
         d["method"]: params["policy"]["world_models"][d["method"]]}}, params["planning"], world_model_options(params))
     if d["method"] not in models:
