@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import statistics
 import time
 from pathlib import Path
@@ -28,7 +27,7 @@ import torch
 
 from diffusivegrain.config import load_params
 from diffusivegrain.planning import CostWeights, TreeSearch
-from diffusivegrain.raw import RawTrial, iter_trials
+from diffusivegrain.raw import iter_trials
 from diffusivegrain.rig.base import DepthFrame
 from diffusivegrain.tasks.closed_loop import Observer
 from diffusivegrain.tasks.definitions import Task

@@ -33,7 +33,7 @@ from typing import Callable
 
 from .capture.runner import capture_trial
 from .planning import CostWeights
-from .rig.base import ActionCommand, Rig  # noqa: F401  (ActionCommand: for callers)
+from .rig.base import Rig
 from .rig.errors import OperatorAbort
 from .tasks.closed_loop import Limits, Observer, PlannerSource, StepInfo
 from .tasks.policy import METHODS, load_methods, planner_factory

@@ -13,6 +13,7 @@ from diffusivegrain.config import load_params
 from diffusivegrain.planning import CostWeights
 from diffusivegrain.raw import RawTrial
 from diffusivegrain.raw.format import INCOMPLETE_DIR
+from diffusivegrain.rig.base import ActionCommand
 from diffusivegrain.rig.emulators import realsense_synth
 from diffusivegrain.rig.emulators.bench import EmulatedBench
 from diffusivegrain.rig.emulators.lss_bus import LIMP, SAFE_MODE
@@ -69,7 +70,7 @@ def sim_recording(params, tmp_path, monkeypatch):
         rig.reset(trial.spec.setup)
         frames.append(rig.observe().depth)
         for _ in range(5):
-            rig.execute(deploy_mod.ActionCommand("AF"))
+            rig.execute(ActionCommand("AF"))
             frames.append(rig.observe().depth)
     monkeypatch.setattr(realsense_synth, "synthetic_depth", lambda w, h, k, base_mm=600: frames[min(k, len(frames) - 1)])
     return realsense_synth.write_synthetic_db3(tmp_path / "sim.db3", n_frames=len(frames) + 6)

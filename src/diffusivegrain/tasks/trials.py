@@ -11,7 +11,6 @@ Out-of-distribution: loco_manipulation with irregular rocks, on each slope of ``
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
