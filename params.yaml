@@ -119,9 +119,13 @@ capture:
       af_per_orientation: 5
       other_per_orientation: 3
       steps: 14
-    experiment:       # held-out robot trials with obstacles (dataset-evaluation table)
-      trials: 30
+    experiment:       # held-out robot trials with obstacles near the front legs (dataset-evaluation table)
+      trials: 60
       steps: 10
+      near_legs: 2                # 1..2 obstacles reach_mm up-slope of a front leg's hub
+      reach_mm: [40.0, 80.0]
+      lateral_jitter_mm: 25.0
+      others_max: 0               # plus up to this many anywhere up-slope (1: 29 % of observations move, 0: 45 %)
 
 preexperiments:
   figure: reports/fig3_pre_experiments.png
@@ -129,14 +133,14 @@ preexperiments:
 
 convert:            # raw trials -> processed/*.h5 (docs/hdf5_layout.md)
   out_dir: processed
-  datasets: [manipulator, robot, experiment]
+  datasets: [manipulator, robot, experiment, spacing]   # spacing: the pre-experiment spacing trials (Fig. 10, held out)
   report: processed/convert_report.json
   resolution: 96                     # output images (paper: 400x400)
   vision_px: 200                     # grid on which poses are read, independent of resolution
   pairs: action                      # action (before/after each action) | consecutive (every frame pair)
   state_range_mm: [-40.0, 120.0]     # [-1, 1] normalisation of heights
   delta_range_mm: [-120.0, 120.0]    # [-1, 1] normalisation of changes
-  splits: {manipulator: [0.8, 0.1, 0.1], robot: [0.8, 0.1, 0.1], experiment: [0.0, 0.0, 1.0]}
+  splits: {manipulator: [0.8, 0.1, 0.1], robot: [0.8, 0.1, 0.1], experiment: [0.0, 0.5, 0.5], spacing: [0.0, 0.0, 1.0]}   # experiment: validation | test trials
   split_seed: 0
   compression: lzf                   # none | lzf | gzipN (measured: benchmarks/bench_convert.py)
   workers: 2
@@ -172,6 +176,48 @@ train_robot:        # f_r: U-Net (paper Table 5 values; sizes override)
   train: {epochs: 50, batch_size: 1, lr: 1.0e-4, weight_decay: 1.0e-4, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 1, keep_last: 2}
   eval: {n_samples: 64, batch_size: 16, every: 1, n_figures: 4}
 
+train_e2e:          # E2E-Diffusion: f_e's conditional U-Net diffusion on manipulator + robot trials (whole next image)
+  data: [processed/manipulator.h5, processed/robot_augmented.h5]
+  out_dir: models/e2e
+  normalizer: {delta_compand_mm: null}
+  unet: {base_channels: 64, channel_mults: [1, 2, 4, 8, 16], num_res_blocks: 2, dropout: 0.1, time_emb_dim: 32, activation: relu}
+  diffusion: {num_train_timesteps: 150, beta_start: 0.0001, beta_end: 0.025, beta_schedule: linear, prediction_type: epsilon, loss: mse, sampler: ddpm, num_inference_steps: 150, ddim_eta: 0.0}
+  train: {epochs: 100, batch_size: 1, lr: 1.0e-5, weight_decay: 1.0e-5, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 1, keep_last: 2}
+  eval: {n_samples: 64, batch_size: 16, sampler: ddim, num_inference_steps: 10, seed: 0, every: 1, n_figures: 4}
+
+train_grain:        # GRAIN: ViT on depth + action image; robot head on robot data, obstacle head on manipulator data
+  out_dir: models/grain
+  robot: {data: processed/robot_augmented.h5}
+  obstacles: {data: processed/manipulator.h5}
+  vit: {patch: 16, dim: 768, depth: 6, heads: 6, mlp_ratio: 4.0, dropout: 0.0}   # paper-facts
+  train: {epochs: 100, batch_size: 16, lr: 1.0e-4, weight_decay: 1.0e-4, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 10, keep_last: 2, lr_schedule: cosine, warmup_steps: 100}
+
+train_pose_diffusion:   # Pose-Diffusion: f_r and f_e retrained on poses (vector DDPMs), batch 16
+  out_dir: models/pose_diffusion
+  robot: {data: processed/robot_augmented.h5}
+  obstacles: {data: processed/manipulator.h5}
+  mlp: {hidden: 256, layers: 4, time_emb_dim: 32}
+  diffusion: {num_train_timesteps: 150, beta_start: 0.0001, beta_end: 0.025, beta_schedule: linear, prediction_type: sample, loss: mse, sampler: ddim, num_inference_steps: 10, ddim_eta: 0.0}
+  train: {epochs: 200, batch_size: 16, lr: 1.0e-3, weight_decay: 1.0e-5, grad_clip: 1.0, num_workers: 0, seed: 0, amp: false, checkpoint_every: 50, keep_last: 2, lr_schedule: cosine, warmup_steps: 100, ema_decay: 0.99}
+  eval: {sampler: ddim, num_inference_steps: 10, seed: 0}
+
+evaluate_dataset:   # Table 3 on the experiment set: validation trials for choices, test trials for the table
+  data: processed/experiment.h5
+  methods:          # registry name: world-model file (null: needs none)
+    e2e_diffusion: models/e2e/e2e_diffusion.pt
+    pose_diffusion: models/pose_diffusion/pose_diffusion.pt
+    grain: models/grain/grain.pt
+    diffusivegrain: models/worldmodels/diffusivegrain.pt
+    diffusivegrain_no_eaa: models/worldmodels/diffusivegrain.pt
+    no_change: null
+  n_boot: 2000
+  limit: null
+
+fig10:              # error against obstacle gap: GRAIN's obstacle head and f_e on the spacing trials
+  data: processed/spacing.h5
+  diffusivegrain: models/worldmodels/diffusivegrain.pt
+  grain: models/grain/grain.pt
+
 pack_worldmodels:   # trained predictors -> self-describing world-model files
   out_dir: models/worldmodels
 
@@ -194,7 +240,7 @@ planning:           # paper Sec. "Policy Planning and Execution" and appendix D 
 policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
   seed: 0
   rollouts_dir: rollouts
-  world_models: {DiffusiveGRAIN: models/worldmodels/diffusivegrain.pt, GRAIN: models/worldmodels/grain.pt}
+  world_models: {DiffusiveGRAIN: models/worldmodels/diffusivegrain.pt, GRAIN: models/grain/grain.pt}
   trials: {manipulation: 10, locomotion: 10, loco_manipulation: 10}   # per task and method (paper: 10)
   ood: {trials: 20, slopes_deg: [16.0, 20.0, 24.0], obstacle_kind: rock}   # per slope (paper: 20)
   slope_deg: 20.0
@@ -217,9 +263,9 @@ deploy:             # one task in closed loop on rig.type (sim; real: a person r
 sizes:
   paper:
     sim:
-      frames_per_action: 10   # video-like sub-action frames: ~24k manipulator images (paper: 24,590)
+      frames_per_action: 10   # video-like sub-action frames, for figures; the predictors learn whole actions
     capture: {}
-    convert: {resolution: 400, pairs: consecutive}
+    convert: {resolution: 400, pairs: action}
     augment: {}
     train_env: {}
     train_robot: {}
@@ -238,6 +284,17 @@ sizes:
       diffusion: {prediction_type: sample, loss: mse}
       train: {epochs: 30, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
       eval: {every: 10, n_samples: null}
+    train_e2e:       # f_e's default recipe, on both datasets
+      normalizer: {delta_compand_mm: 10.0}
+      unet: {base_channels: 8, num_res_blocks: 1}
+      diffusion: {prediction_type: sample, loss: mse}
+      train: {epochs: 30, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
+      eval: {every: 10, n_samples: null}
+    train_grain:     # scaled down for the CPU: 36 patches of 16 px at 96 px
+      vit: {dim: 128, depth: 4, heads: 4}
+      train: {epochs: 40, batch_size: 16, lr: 5.0e-4, ema_decay: 0.99}
+    train_pose_diffusion: {}
+    evaluate_dataset: {}
     train_robot:     # chosen by measurement, see the #5 closing note: companded changes, cosine LR +
                      # weight EMA, 50 epochs x 68 batches of 4 (42 robot trials)
       normalizer: {delta_compand_mm: 10.0}
@@ -249,7 +306,7 @@ sizes:
         pre_spacing: {repeats: 3, lone_trials: 3, directions: [fore_aft, lateral, fore_aft_up]}
         manipulator: {both_legs_per_orientation: 24, single_leg_per_orientation: 4, steps: 8}   # 96 trials
         robot: {af_per_orientation: 4, other_per_orientation: 2, steps: 8}                       # 42 trials
-        experiment: {trials: 12, steps: 8}
+        experiment: {trials: 64, steps: 8}     # 32 validation + 32 test trials
     planning: {}
     policy:
       trials: {manipulation: 3, locomotion: 3, loco_manipulation: 3}
@@ -259,6 +316,17 @@ sizes:
     sim: {}
     augment: {}
     convert: {resolution: 32}
+    train_e2e:
+      unet: {base_channels: 4, channel_mults: [1, 2], num_res_blocks: 1}
+      train: {epochs: 1, batch_size: 4, lr: 1.0e-3, max_train_batches: 4, max_val_batches: 2}
+      eval: {n_samples: 4, num_inference_steps: 5, n_figures: 2}
+    train_grain:
+      vit: {dim: 32, depth: 1, heads: 2}
+      train: {epochs: 1, max_train_batches: 4, max_val_batches: 2}
+    train_pose_diffusion:
+      mlp: {hidden: 32, layers: 1}
+      train: {epochs: 1, max_train_batches: 4, max_val_batches: 2}
+    evaluate_dataset: {n_boot: 200, limit: 8}
     train_env:
       unet: {base_channels: 4, channel_mults: [1, 2], num_res_blocks: 1}
       train: {epochs: 1, batch_size: 4, lr: 1.0e-3, max_train_batches: 4, max_val_batches: 2}
@@ -273,7 +341,7 @@ sizes:
         pre_robot: {trials_per_action: 1, steps: 1}
         manipulator: {both_legs_per_orientation: 1, single_leg_per_orientation: 0, steps: 3}
         robot: {af_per_orientation: 1, other_per_orientation: 0, steps: 3}
-        experiment: {trials: 2, steps: 3}
+        experiment: {trials: 4, steps: 3}
     planning: {beam_width: 2, sampler: {num_inference_steps: 2}}
     policy:
       trials: {manipulation: 1, locomotion: 1, loco_manipulation: 1}
