@@ -233,7 +233,7 @@ planning:           # paper Sec. "Policy Planning and Execution" and appendix D 
   horizon: 4
   gamma: 0.8
   mode: beam                  # exhaustive (paper: all 6^4 sequences) | beam (efficient default) | greedy
-  beam_width: 3               # beam: the K best partial sequences kept per level (6 + 3 * 6K steps)
+  beam_width: 2               # beam: the K best partial sequences kept per level (6 + 3 * 6K steps); measured: benchmarks/bench_planner.py
   batch_size: 256             # states per world-model call
   sampler: {sampler: ddim, num_inference_steps: 3}    # f_e's sampler while planning (measured: benchmarks/bench_planner.py)
 
