@@ -8,6 +8,7 @@ predicts poses, not the next image, so it is not rolled four steps forward; Hu e
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -131,7 +132,8 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
                              notes)
         strip = [paths[n][0] for n in paths if n.startswith("table2") and paths[n]]
         files.append(filmstrip(strip, out / "fig_ood_filmstrips.png", int(p.get("filmstrip_panels", 5))))
-    summary = {name: {k: v for k, v in summarise(rs).items()} for name, rs in records.items()}
+    summary = {name: {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summarise(rs).items()}
+               for name, rs in records.items()}
     write_json_atomic(out / "policy_trials.json", records)
     write_json_atomic(out / "policy_metrics.json", summary)
     return {"summary": summary, "files": [str(f) for f in files]}
