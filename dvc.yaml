@@ -65,6 +65,9 @@ stages:
     - src/diffusivegrain/tracking.py
     - src/diffusivegrain/utils
     - src/diffusivegrain/vision
+    - src/diffusivegrain/capture
+    - src/diffusivegrain/sim
+    - src/diffusivegrain/reporting
     - raw
     - raw_real
     params:
@@ -438,6 +441,7 @@ stages:
     cmd: python pipeline/report.py
     deps:
     - pipeline/report.py
+    - src/diffusivegrain/__init__.py
     - src/diffusivegrain/reporting
     - src/diffusivegrain/utils
     - src/diffusivegrain/config.py

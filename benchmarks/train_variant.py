@@ -1,6 +1,6 @@
 """Train one predictor variant outside DVC and print its final validation metrics.
 
-Used to choose the default-size recipes (the #5 closing note's tables). Overrides are a JSON dict
+Used to choose the default-size recipes. Overrides are a JSON dict
 merged into the resolved ``train_env`` / ``train_robot`` section of params.yaml:
 
     python benchmarks/train_variant.py env x0_mse '{"diffusion": {"loss": "mse"}}'

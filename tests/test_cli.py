@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from diffusivegrain import cli
+from diffusivegrain.config import PARAM_FILES
 from diffusivegrain.predictors import Normalizer, RobotPredictor, RobotPredictorConfig, UNetConfig, save_checkpoint
 from diffusivegrain.utils.repo import repo_root
 
@@ -55,7 +56,8 @@ def test_deploy_without_its_module_fails_clearly(monkeypatch, capsys):
 
 def test_report_runs_the_report_stage(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
+    for name in PARAM_FILES:
+        shutil.copy(ROOT / name, tmp_path / name)
     assert cli.main(["report", "--no-track"]) == 0
     size = next(p.name for p in (tmp_path / "reports").iterdir())
     text = (tmp_path / "reports" / size / "README.md").read_text()
@@ -72,7 +74,8 @@ def test_a_stage_without_its_input_fails_in_one_line(tmp_path, monkeypatch, caps
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("DIFFUSIVEGRAIN_ROOT", str(tmp_path))  # where an MLflow store would be created
     repo_root.cache_clear()
-    shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
+    for name in PARAM_FILES:
+        shutil.copy(ROOT / name, tmp_path / name)
     try:
         assert cli._run_script(stage, []) == 1
     finally:
@@ -122,7 +125,7 @@ def test_predict_from_a_processed_sample_shows_the_recorded_next_frame(tmp_path,
 
     rng = np.random.default_rng(0)
     with h5py.File(tmp_path / "experiment.h5", "w") as f:
-        f["frames/height_mm"] = rng.uniform(0, 5, (3, 32, 32)).astype(np.float32)
+        f["frames/height"] = rng.integers(0, 50, (3, 32, 32)).astype(np.int16)
         f["samples/state_frame"] = np.array([0, 1])
         f["samples/next_frame"] = np.array([1, 2])
         f["samples/action"] = rng.integers(0, 255, (2, 3, 32, 32), dtype=np.uint8)

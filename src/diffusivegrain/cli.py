@@ -90,14 +90,16 @@ def predict(args: Sequence[str]) -> int:
     if a.h5:
         import h5py
 
+        from .datasets.h5io import read_heights
+
         with h5py.File(a.h5, "r") as f:
             n = f["samples/state_frame"].shape[0]
             if not 0 <= a.sample < n:
                 print(f"diffusivegrain predict: error: {a.h5}: --sample {a.sample} out of range 0..{n - 1}",
                       file=sys.stderr)
                 return 2
-            state = f["frames/height_mm"][int(f["samples/state_frame"][a.sample])]
-            label = f["frames/height_mm"][int(f["samples/next_frame"][a.sample])]
+            state = read_heights(f, int(f["samples/state_frame"][a.sample]))
+            label = read_heights(f, int(f["samples/next_frame"][a.sample]))
             act = f["samples/action"][a.sample]
     else:
         state = np.load(a.height).astype(np.float32)

@@ -621,13 +621,7 @@ def _read(path: Path) -> dict:
     return raw
 
 
-def load_params(path: str | Path = "params.yaml", size: str | None = None) -> dict[str, Any]:
-    """Params with the size's overrides applied, checked; ``params["size"]`` names the size.
-
-    ``path`` is the selector file; ``params_stages.yaml`` and ``params_sizes.yaml`` beside it are read
-    when present. ``size`` overrides the selector.
-    """
-    path = Path(path)
+def _read_all(path: Path) -> tuple[dict, dict]:
     raw, origin = {}, {}
     for p in [path] + [path.with_name(n) for n in PARAM_FILES[1:] if path.with_name(n) != path]:
         if p != path and not p.exists():
@@ -636,6 +630,23 @@ def load_params(path: str | Path = "params.yaml", size: str | None = None) -> di
             if k in raw:
                 raise ParamsError(f"{p}: '{k}' is also set in {origin[k]}; a key lives in one params file")
             raw[k], origin[k] = v, p
+    return raw, origin
+
+
+def read_raw_params(path: str | Path = "params.yaml") -> dict[str, Any]:
+    """The three params files' top-level keys in one dict, unmerged and unchecked (``size``,
+    the sections and ``sizes``): what a test or a script edits and writes back as one file."""
+    return copy.deepcopy(_read_all(Path(path))[0])
+
+
+def load_params(path: str | Path = "params.yaml", size: str | None = None) -> dict[str, Any]:
+    """Params with the size's overrides applied, checked; ``params["size"]`` names the size.
+
+    ``path`` is the selector file; ``params_stages.yaml`` and ``params_sizes.yaml`` beside it are read
+    when present. ``size`` overrides the selector.
+    """
+    path = Path(path)
+    raw, origin = _read_all(path)
     size = size if size is not None else raw.get("size")
     sizes = raw.pop("sizes", None) or {}
     if not isinstance(sizes, dict) or not all(isinstance(v, dict) for v in sizes.values()):

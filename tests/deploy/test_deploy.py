@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from diffusivegrain import deploy as deploy_mod
-from diffusivegrain.config import load_params
+from diffusivegrain.config import load_params, read_raw_params
 from diffusivegrain.planning import CostWeights
 from diffusivegrain.raw import RawTrial
 from diffusivegrain.raw.format import INCOMPLETE_DIR
@@ -30,7 +30,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 @pytest.fixture
 def params(tmp_path, monkeypatch):
-    raw = yaml.safe_load((REPO / "params.yaml").read_text())
+    raw = read_raw_params(REPO / "params.yaml")
     raw["size"] = "smoke"
     raw["deploy"].update({"task": "locomotion", "index": 0, "max_steps": 3, "out_dir": str(tmp_path / "runs")})
     raw["sizes"]["smoke"]["deploy"] = {}

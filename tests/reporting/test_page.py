@@ -47,17 +47,14 @@ def test_produced_outputs_are_embedded_and_headlines_read(ws, params):
     rep.mkdir(parents=True)
     (rep / "table3.md").write_text("| method | obstacle_cm |\n|---|---|\n| DiffusiveGRAIN | 9.99 |\n")
     (rep / "table3.csv").write_text("method,obstacle_cm,robot_cm\nGRAIN,3.5,1.5\nDiffusiveGRAIN,2.25,nan\n")
-    (rep / "filmstrips").mkdir()
-    (rep / "filmstrips/manipulation_DiffusiveGRAIN.png").write_bytes(b"png")
-    (rep / "filmstrips/locomotion_GRAIN.png").write_bytes(b"png")
+    (rep / "fig_policy_filmstrips.png").write_bytes(b"png")
     (ws / "models/env").mkdir(parents=True)
     (ws / "models/env/samples.png").write_bytes(b"f_e figure")
     (ws / "models/env/metrics.json").write_text('{"val_obstacle_err_cm": NaN}')
     s = page.write_report(params, rep, Path("raw"), "abc123")
     text = (rep / "README.md").read_text()
     assert "| DiffusiveGRAIN | 9.99 |" in text and "Also: [table3.csv](table3.csv)" in text
-    assert "![Trial filmstrips (Figs. 5, 12, 13)](filmstrips/locomotion_GRAIN.png)" in text
-    assert "![Trial filmstrips (Figs. 5, 12, 13)](filmstrips/manipulation_DiffusiveGRAIN.png)" in text
+    assert "![Trial filmstrips, one trial per task and method (Figs. 5, 12, 13)](fig_policy_filmstrips.png)" in text
     assert (rep / "fig13_env_predictions.png").read_bytes() == b"f_e figure"
     assert "*not produced*: `fig14_robot_predictions.png` (run `dvc repro train_robot`)" in text
     assert s["t3_obst_cm"] == 2.25

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import yaml
 
-from diffusivegrain.config import load_params
+from diffusivegrain.config import load_params, read_raw_params
 from diffusivegrain.reporting import paper_reference
 from diffusivegrain.sim import SimConfig, SimRig
 from diffusivegrain.tasks.policy import run_policy_stage
@@ -24,7 +24,7 @@ def test_wilson_interval_hand_values():
 
 
 def test_policy_stage_writes_tables_beside_the_paper(tmp_path, monkeypatch):
-    raw = yaml.safe_load((REPO / "params.yaml").read_text())
+    raw = read_raw_params(REPO / "params.yaml")
     raw["size"] = "smoke"
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(raw))
     monkeypatch.chdir(tmp_path)

@@ -51,12 +51,11 @@ def processed(tmp_path_factory):
 
 def stage_params(processed, tmp_path, stage: str) -> dict:
     """The smoke size's params for ``stage``, pointed at the tiny data and a temp model folder."""
-    from diffusivegrain.config import deep_merge
-
-    import yaml
     from pathlib import Path
 
-    raw = yaml.safe_load(Path(__file__).parents[2].joinpath("params.yaml").read_text())
+    from diffusivegrain.config import deep_merge, read_raw_params
+
+    raw = read_raw_params(Path(__file__).parents[2] / "params.yaml")
     p = deep_merge({k: v for k, v in raw.items() if k not in ("size", "sizes")}, raw["sizes"]["smoke"])
     p["size"] = "smoke"
     sec = p[stage]

@@ -16,6 +16,7 @@ from typing import Sequence
 import h5py
 import numpy as np
 
+from ..datasets.h5io import read_heights
 from ..geometry import ACTION_NAMES, ROBOT_ACTIONS
 from ..predictors.metrics import GATE_MM, MOVED_MM, track_obstacles
 from ..worldmodels.base import SystemState, WorldModel
@@ -52,7 +53,7 @@ def load_samples(h5_path: str | Path, split: str | None, limit: int | None = Non
             k0, k1 = int(fr["n_obstacles"][s]), int(fr["n_obstacles"][n])
             ref = fr["obstacles"][s][:k0].astype(float)
             lab, _ = track_obstacles(list(map(tuple, ref)), list(map(tuple, fr["obstacles"][n][:k1].astype(float))), GATE_MM)
-            state = SystemState(robot=_pose(fr["robot"][s]), obstacles=ref, height_mm=fr["height_mm"][s].astype(np.float32),
+            state = SystemState(robot=_pose(fr["robot"][s]), obstacles=ref, height_mm=read_heights(f, s),
                                 mm_per_px=mmpx, extras={"robot_mask": fr["robot_mask"][s].astype(bool)})
             out.append(EvalSample(state, a, _pose(fr["robot"][n]), lab, int(f["samples/trial"][i])))
     return out

@@ -14,6 +14,7 @@ import h5py
 import numpy as np
 import torch
 
+from ..datasets.h5io import read_heights
 from ..predictors.metrics import GATE_MM, track_obstacles
 from ..raw import RawTrial
 from ..reporting import paper_reference
@@ -39,7 +40,7 @@ def spacing_samples(h5_path: str | Path, raw_root: str | Path) -> list[dict]:
             s, n = int(f["samples/state_frame"][i]), int(f["samples/next_frame"][i])
             ref = fr["obstacles"][s][:int(fr["n_obstacles"][s])].astype(float)
             nxt, _ = track_obstacles(list(map(tuple, ref)), list(map(tuple, fr["obstacles"][n][:int(fr["n_obstacles"][n])])), GATE_MM)
-            out.append({"height": fr["height_mm"][s].astype(np.float32), "action": f["samples/action"][i],
+            out.append({"height": read_heights(f, s), "action": f["samples/action"][i],
                         "obstacles": ref, "label": nxt, "gap_cm": float(lab["gap_cm"]), "direction": lab["direction"],
                         "mm_per_px": float(f.attrs["mm_per_px"])})
     return out

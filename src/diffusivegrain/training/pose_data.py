@@ -15,12 +15,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import h5py
 import numpy as np
 import torch
 from torch.utils.data import Dataset
 
 from ..datasets import DepthActionDataset
+from ..datasets.h5io import SampleReader
 from ..geometry import pose_delta
 from ..predictors.metrics import GATE_MM, track_obstacles
 from ..predictors.pose_diffusion import pose_condition
@@ -31,13 +31,20 @@ class PoseDataset(Dataset):
     def __init__(self, h5_path: str | Path, split: str | None, images: bool = True, normalizer=None,
                  target_kind: str = "obstacles"):
         self.path, self.images, self.target_kind = str(h5_path), images, target_kind
-        with h5py.File(h5_path, "r") as f:
-            n_all = f["samples/action_id"].shape[0]
+        reader = SampleReader(h5_path)  # a converted file, or an augmented one (references + stamps)
+        try:
+            f, src = reader.f, reader.src
+            n_all = int(f.attrs["n_samples"])
             idx = np.arange(n_all) if split is None else f[f"splits/{split}"][()].astype(np.int64)
-            fr_robot, fr_obs, fr_n = f["frames/robot"][()], f["frames/obstacles"][()], f["frames/n_obstacles"][()]
-            s_f, n_f = f["samples/state_frame"][()][idx], f["samples/next_frame"][()][idx]
-            self.action_id = f["samples/action_id"][()][idx].astype(np.int64)
-            pose0 = f["samples/action_pose"][()][idx].astype(np.float64)
+            rows = idx if reader.source_sample is None else reader.source_sample[idx]  # rows of the source
+            fr_robot, fr_obs, fr_n = src["frames/robot"][()], src["frames/obstacles"][()], src["frames/n_obstacles"][()]
+            s_f, n_f = src["samples/state_frame"][()][rows], src["samples/next_frame"][()][rows]
+            self.action_id = src["samples/action_id"][()][rows].astype(np.int64)
+            pose0 = src["samples/action_pose"][()][rows].astype(np.float64)
+            # an augmented file's obstacles are the stamped ones, the same in I_t and I_t+1
+            stamped = None if reader.source_sample is None else f["samples/obstacles"][()][idx]
+        finally:
+            reader.close()
         m = len(idx)
         self.robot = pose0.astype(np.float32)
         self.robot_target = np.zeros((m, 3), np.float32)
@@ -52,9 +59,13 @@ class PoseDataset(Dataset):
             if np.isfinite(pose0[j]).all() and np.isfinite(p1).all():
                 self.robot_target[j] = np.clip(pose_delta(pose0[j], p1) / scale, -1, 1)
                 self.robot_valid[j] = True
-            k = min(int(fr_n[s]), MAX_OBSTACLES)
-            ref = fr_obs[s][:k].astype(np.float64)
-            lab, _ = track_obstacles(list(map(tuple, ref)), list(map(tuple, fr_obs[t][:int(fr_n[t])])), GATE_MM)
+            if stamped is not None:
+                ref = stamped[j][np.isfinite(stamped[j]).all(axis=1)][:MAX_OBSTACLES].astype(np.float64)
+                k, lab = len(ref), list(ref)
+            else:
+                k = min(int(fr_n[s]), MAX_OBSTACLES)
+                ref = fr_obs[s][:k].astype(np.float64)
+                lab, _ = track_obstacles(list(map(tuple, ref)), list(map(tuple, fr_obs[t][:int(fr_n[t])])), GATE_MM)
             self.obstacles[j, :k], self.present[j, :k] = ref, True
             for i, q in enumerate(lab):
                 if q is not None:
