@@ -7,6 +7,7 @@ the cache intact; an in-place write would not, which the last check shows.
 import configparser
 import hashlib
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -63,6 +64,8 @@ def test_resuming_outside_dvc_never_writes_into_the_cache(tmp_path):
     params = (ROOT / "params.yaml").read_text()
     params = params.replace(f"\nsize: {yaml.safe_load(params)['size']}\n", "\nsize: smoke\n", 1)
     (repo / "params.yaml").write_text(params)
+    for name in ("params_stages.yaml", "params_sizes.yaml"):
+        shutil.copy(ROOT / name, repo / name)
     (repo / "resume.py").write_text(RESUME)
     (repo / "dvc.yaml").write_text(yaml.safe_dump({"stages": {"resume": {
         "cmd": f"{sys.executable} resume.py 0", "deps": ["resume.py"],

@@ -33,6 +33,7 @@ from ..predictors.figures import ENV_COLUMNS, ROBOT_COLUMNS, sample_figure
 from ..predictors.metrics import PosesFn, env_metrics, mean_displacement_per_action, robot_metrics
 from ..predictors.normalizer import Normalizer
 from ..predictors.training import TrainConfig, fit, setup_distributed
+from ..tracking import log_predictor
 from ..utils.atomic import atomic_path, write_json_atomic
 
 STAGES = {"env": "train_env", "robot": "train_robot"}
@@ -165,13 +166,17 @@ def run_stage(kind: str, section: dict, size: str, train_ds: Dataset, val_ds: Da
                 predictor.eval()
                 fig = sample_figure(figure_rows(predictor, val_ds, n_fig, pkw),
                                     ENV_COLUMNS if kind == "env" else ROBOT_COLUMNS)
-                fig.savefig(out_dir / "samples.png", dpi=100)
+                with atomic_path(out_dir / "samples.png") as tmp:  # never in place: DVC may hardlink it
+                    fig.savefig(tmp, dpi=100, format="png")
                 if mlf is not None:
                     mlf.log_figure(fig, f"figures/{stage}_samples.png")
                 import matplotlib.pyplot as plt
                 plt.close(fig)
             write_json_atomic(out_dir / "metrics.json", final)
             if mlf is not None:
+                example = (val_ds if val_ds is not None and len(val_ds) else train_ds)[0]
+                log_predictor(mlf, predictor, normalizer.state_from_norm(torch.as_tensor(example["state"])[None]),
+                              torch.as_tensor(example["action"])[None], f"f_{kind}")
                 mlf.log_artifact(str(out_dir / "model.pt"), "model")
                 mlf.log_artifact(str(out_dir / "metrics.json"))
     return final
