@@ -141,3 +141,19 @@ def test_a_bad_resolution_stops_convert_before_anything_is_written(tmp_path, sta
     with pytest.raises(ParamsError, match="convert.resolution"):
         mod.main(["--params", str(p)])
     assert sorted(x.relative_to(tmp_path) for x in tmp_path.rglob("*")) == before
+
+
+@pytest.mark.parametrize("path, value, message", [
+    (("manipulator", "gantry", "baud"), "fast", "rig.real.manipulator.gantry.baud: expected an integer, got 'fast'"),
+    (("robot", "legs", "LF", "servo_id"), "x", "rig.real.robot.legs.LF.servo_id: expected an integer, got 'x'"),
+    (("bogus",), 1, "rig.real: unknown key(s) ['bogus']"),
+])
+def test_the_real_rig_section_is_checked_at_load(tmp_path, stages, path, value, message):
+    """rig.real is typed by the drivers' own configs, checked with the rest at load, not at connect."""
+    d = stages["rig"]["real"]
+    for k in path[:-1]:
+        d = d[k]
+    d[path[-1]] = value
+    with pytest.raises(ParamsError) as e:
+        load_params(_write(tmp_path, stages))
+    assert message in str(e.value)

@@ -150,7 +150,15 @@ class SimParams(Section):
 # --- rig -----------------------------------------------------------------------------------------
 class RigParams(Section):
     type: Literal["sim", "real"] = None
-    real: dict[str, Any] = None  # checked by the real rig's drivers when they connect (rig/real_rig.py)
+    real: dict[str, Any] = None  # typed by the drivers' own configs (rig/real_rig.py), checked here at load
+
+    @model_validator(mode="after")
+    def _real_rig(self):
+        if self.real is not None:
+            from .rig.real_rig import real_rig_config_from_params
+
+            real_rig_config_from_params(self.real, where="real")
+        return self
 
 
 # --- capture -------------------------------------------------------------------------------------
