@@ -58,11 +58,6 @@ class _TwoPartPoseModel(WorldModel):
         return {"robot": predictor_part(self.robot_model, self.dataset_hashes.get("robot", "")),
                 "obstacles": predictor_part(self.obstacle_model, self.dataset_hashes.get("obstacles", ""))}
 
-
-@register("grain")
-class GRAIN(_TwoPartPoseModel):
-    uses_images = True
-
     @torch.no_grad()
     def step(self, states: Sequence[SystemState], actions: Sequence[str]) -> list[SystemState]:
         self._check_batch(states, actions)
@@ -70,6 +65,15 @@ class GRAIN(_TwoPartPoseModel):
         for i in range(0, len(states), self.batch_size):
             out += self._step(states[i:i + self.batch_size], actions[i:i + self.batch_size])
         return out
+
+    def _step(self, states: Sequence[SystemState], actions: Sequence[str]) -> list[SystemState]:
+        """One batch of at most ``batch_size`` states."""
+        raise NotImplementedError
+
+
+@register("grain")
+class GRAIN(_TwoPartPoseModel):
+    uses_images = True
 
     def _step(self, states, actions):
         norm = self.robot_model.normalizer

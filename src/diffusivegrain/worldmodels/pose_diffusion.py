@@ -42,14 +42,6 @@ class PoseDiffusion(_TwoPartPoseModel):
     def _sample(self, model, cond: torch.Tensor) -> torch.Tensor:
         return model.sample(cond.to(self.device), self.sampler, self.num_inference_steps, [self.seed] * len(cond)).cpu()
 
-    @torch.no_grad()
-    def step(self, states: Sequence[SystemState], actions: Sequence[str]) -> list[SystemState]:
-        self._check_batch(states, actions)
-        out: list[SystemState] = []
-        for i in range(0, len(states), self.batch_size):
-            out += self._step(states[i:i + self.batch_size], actions[i:i + self.batch_size])
-        return out
-
     def _step(self, states, actions):
         seen = [j for j, s in enumerate(states) if s.robot is not None]
         res = [s.with_(obstacles=s.obstacles.copy(), height_mm=None, extras={}) for s in states]
