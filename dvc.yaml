@@ -443,6 +443,8 @@ stages:
     - pipeline/report.py
     - src/diffusivegrain/__init__.py
     - src/diffusivegrain/reporting
+    - src/diffusivegrain/geometry.py
+    - src/diffusivegrain/rig
     - src/diffusivegrain/utils
     - src/diffusivegrain/config.py
     - src/diffusivegrain/tracking.py
