@@ -120,19 +120,28 @@ def save_checkpoint(path: str | os.PathLike, predictor: Predictor, dataset_hash:
     return path
 
 
-def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> dict:
+def read_torch_dict(path: str | os.PathLike, required, error=None, missing: str = "missing",
+                    map_location: str | torch.device = "cpu") -> dict:
+    """A torch file holding a dict with the ``required`` keys; ``error(path, field, msg)`` (default
+    :class:`CheckpointError`) names the file and field of anything wrong."""
+    error = error or CheckpointError
     path = Path(path)
     if not path.is_file():
-        raise CheckpointError(path, "<file>", "not found")
+        raise error(path, "<file>", "not found")
     try:
-        ckpt = torch.load(path, map_location=map_location, weights_only=True)
+        d = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as e:  # truncated / not a torch file
-        raise CheckpointError(path, "<file>", f"unreadable ({type(e).__name__}: {e})") from e
-    if not isinstance(ckpt, dict):
-        raise CheckpointError(path, "<root>", f"expected a dict, got {type(ckpt).__name__}")
-    for k in REQUIRED:
-        if k not in ckpt:
-            raise CheckpointError(path, k, "missing")
+        raise error(path, "<file>", f"unreadable ({type(e).__name__}: {e})") from e
+    if not isinstance(d, dict):
+        raise error(path, "<root>", f"expected a dict, got {type(d).__name__}")
+    for k in required:
+        if k not in d:
+            raise error(path, k, missing)
+    return d
+
+
+def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> dict:
+    ckpt = read_torch_dict(path, REQUIRED, map_location=map_location)
     if ckpt["format_version"] != FORMAT_VERSION:
         raise CheckpointError(path, "format_version", f"{ckpt['format_version']} != {FORMAT_VERSION}")
     if ckpt["kind"] not in KINDS:

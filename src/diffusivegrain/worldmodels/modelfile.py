@@ -20,6 +20,7 @@ from typing import Any
 
 import torch
 
+from ..predictors.checkpoint import read_torch_dict
 from ..utils.atomic import atomic_path
 from .base import WorldModel
 from .registry import get
@@ -51,17 +52,7 @@ def save_world_model(path: str | os.PathLike, model: WorldModel) -> Path:
 
 def read_world_model_file(path: str | os.PathLike) -> dict[str, Any]:
     path = Path(path)
-    if not path.is_file():
-        raise WorldModelFileError(path, "<file>", "not found")
-    try:
-        d = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # truncated / not a torch file
-        raise WorldModelFileError(path, "<file>", f"unreadable ({type(e).__name__}: {e})") from e
-    if not isinstance(d, dict):
-        raise WorldModelFileError(path, "<root>", f"expected a dict, got {type(d).__name__}")
-    for k in REQUIRED:
-        if k not in d:
-            raise WorldModelFileError(path, k, "missing (not a world-model file?)")
+    d = read_torch_dict(path, REQUIRED, WorldModelFileError, "missing (not a world-model file?)")
     if d["format"] != FORMAT:
         raise WorldModelFileError(path, "format", f"{d['format']!r} != {FORMAT!r}")
     if d["format_version"] != FORMAT_VERSION:
