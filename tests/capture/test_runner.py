@@ -1,4 +1,5 @@
 """Capture loop: atomic trials, resume, interruption, manifest."""
+import json
 import subprocess
 import sys
 import textwrap
@@ -121,11 +122,13 @@ def test_worker_processes_capture_the_same_trials(tmp_path, rig):
 
     def digest(root):
         return {p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
-                for p in sorted(root.rglob("*")) if p.is_file() and p.name != "trial.json"}  # trial.json: capture times
+                for p in sorted(root.rglob("*")) if p.is_file()}
 
     one_d, two_d = digest(tmp_path / "one"), digest(tmp_path / "two")
     assert sum(k.endswith("ground_truth.jsonl") for k in one_d) == 4
-    assert one_d == two_d  # frames and ground truth
+    assert one_d == two_d  # every file: frames, ground truth, trial.json (stamped with simulated time)
+    meta = json.loads(next((tmp_path / "one").rglob("trial.json")).read_text())
+    assert meta["created_utc"].startswith("1970-01-01T00:00:00")
     assert len(run_capture(rig, plan, tmp_path / "two", "smoke", progress=False, workers=2,
                            rig_params={"rig": {"type": "sim"}, "sim": {}}).skipped) == 4
 

@@ -110,7 +110,8 @@ def test_resume_refuses_other_config_or_data(tmp_path, robot_ds):
 def test_keep_last_and_loss_falls(tmp_path, robot_ds):
     h = fit(tiny_robot(base=16), robot_ds, robot_ds, tmp_path, "h", _cfg(epochs=6, keep_last=2, lr=3e-3, batch_size=2))
     assert [p.name for p in sorted(tmp_path.glob("epoch_*.pt"))] == ["epoch_0005.pt", "epoch_0006.pt"]
-    assert h[-1]["val_loss"] < h[0]["val_loss"] and "train_samples_per_s" in h[0]
+    assert h[-1]["val_loss"] < h[0]["val_loss"]
+    assert not any(k.endswith("_per_s") for k in h[0])  # timings are logged, never stored
 
 
 def test_torchrun_ddp_two_cpu_processes(tmp_path):

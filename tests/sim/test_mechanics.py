@@ -117,3 +117,28 @@ def test_identified_parameters_lie_inside_their_declared_bounds(monkeypatch):
             value = params["sim"][section.split(".")[1]][name]
         assert p.low <= value <= p.high, p.key
         assert p.source
+
+
+def test_the_chassis_keeps_obstacles_out_from_under_it():
+    """The chassis rides lower than an obstacle's top: one slid against the robot's front, or
+    walked onto, ends beside the body's footprint, never under it (the camera must see it)."""
+    rig = SimRig(SimConfig())
+    rig.connect()
+    # heading +y (up-slope); the obstacle's centre 10 mm inside the 150 mm chassis' front face
+    rig.reset(TrialSetup("robot", 20.0, (ObstacleSpec(300.0, 300.0 + 75.0 - 10.0, "hemisphere", 22.0),),
+                         0.0, (300.0, 300.0), 3))
+    world = rig._require()
+    ob = world.obstacles[0]
+    ob.x, ob.y = 300.0, 365.0
+    assert world.clear_robot_body()
+    assert ob.y == pytest.approx(300.0 + 75.0 + ob.max_radius) and ob.x == pytest.approx(300.0)
+    assert not world.clear_robot_body()  # already clear: nothing moves
+    for _ in range(3):  # walk forward into it
+        rig.execute(ActionCommand("AF"))
+        gt = rig.ground_truth()
+        rx, ry, phi = gt["robot"]
+        o = gt["obstacles"][0]
+        u = (o["x"] - rx) * math.sin(phi) - (o["y"] - ry) * math.cos(phi)
+        v = (o["x"] - rx) * math.cos(phi) + (o["y"] - ry) * math.sin(phi)
+        gap = math.hypot(max(abs(u) - 75.0, 0.0), max(abs(v) - 75.0, 0.0))
+        assert gap >= o["radius"] - 1e-6

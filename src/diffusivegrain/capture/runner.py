@@ -76,7 +76,7 @@ def capture_trial(rig: Rig, spec: TrialSpec, raw_root: Path, trial_id: str | Non
     source = source or FixedActions(spec.actions)
     rig.reset(spec.setup)
     calib = rig.calibration()
-    with TrialWriter(Path(raw_root) / spec.protocol, trial_id) as w:
+    with TrialWriter(Path(raw_root) / spec.protocol, trial_id, clock=rig.utc_now) as w:
         w.set_calibration(calib)
         frame = rig.observe()
         before = w.add_frame(frame, step=-1, phase="initial", ground_truth=rig.ground_truth())

@@ -192,6 +192,21 @@ def _mean_loss(model, loader, device, amp: bool, max_batches: int | None, dist_i
     return float(total / n.clamp_min(1))
 
 
+TIMING_SUFFIXES = ("_s", "_per_s")  # run-specific: machine speed, never stored in hashed outputs
+
+
+def without_timings(record: dict[str, float]) -> dict[str, float]:
+    """A metrics record without its timings, so identical training gives identical files."""
+    return {k: v for k, v in record.items() if not k.endswith(TIMING_SUFFIXES)}
+
+
+def progress_line(rec: dict[str, float], epochs: int, seconds: float) -> str:
+    """One console line per epoch: losses, the validation metrics and the epoch's time."""
+    parts = [f"epoch {int(rec['epoch'])}/{epochs}"]
+    parts += [f"{k} {v:.4g}" for k, v in rec.items() if k not in ("epoch", "lr") and not k.endswith(TIMING_SUFFIXES)]
+    return "  ".join(parts + [f"{seconds:.0f} s"])
+
+
 def fit(
     predictor: Predictor,
     train_ds: Dataset,
@@ -323,9 +338,10 @@ def fit(
                 evaluated.eval()
                 with torch.random.fork_rng(devices=[]):
                     rec.update(epoch_hook(evaluated, epoch + 1, is_last))
-            history.append(rec)
-            if logger is not None:
+            if logger is not None:  # timings go to MLflow and the console, never into saved files
                 logger.log_metrics({k: float(v) for k, v in rec.items() if k != "epoch"}, step=epoch + 1)
+            print(progress_line(rec, cfg.epochs, time.perf_counter() - t0), flush=True)
+            history.append(without_timings(rec))
             if (epoch + 1) % cfg.checkpoint_every == 0 or is_last:
                 extra = {"ema": {k: v.detach().cpu() for k, v in ema.model.state_dict().items()}} if ema else {}
                 save_checkpoint(epoch_path(run_dir, epoch + 1), predictor, dataset_hash, epoch + 1,

@@ -14,7 +14,7 @@ import json
 import os
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import cv2
 import numpy as np
@@ -55,7 +55,7 @@ class TrialWriter:
             w.commit(trial_meta)
     """
 
-    def __init__(self, protocol_dir: str | os.PathLike, trial_id: str):
+    def __init__(self, protocol_dir: str | os.PathLike, trial_id: str, clock: Callable[[], str] = utc_now):
         self.protocol_dir = Path(protocol_dir)
         self.trial_id = trial_id
         self.final_dir = self.protocol_dir / trial_id
@@ -65,7 +65,8 @@ class TrialWriter:
         if self.tmp_dir.exists():
             quarantine(self.tmp_dir, self.protocol_dir.parent, "left over from an interrupted capture")
         (self.tmp_dir / "frames").mkdir(parents=True)
-        self.created_utc = utc_now()
+        self.clock = clock  # the rig's (Rig.utc_now): a simulated rig stamps simulated time
+        self.created_utc = clock()
         self.frames: list[dict] = []
         self.steps: list[dict] = []
         self.ground_truth: list[dict] = []
@@ -113,7 +114,7 @@ class TrialWriter:
             "schema_version": RAW_SCHEMA_VERSION,
             "trial_id": self.trial_id,
             "created_utc": self.created_utc,
-            "completed_utc": utc_now(),
+            "completed_utc": self.clock(),
             "n_frames": len(self.frames),
             "n_steps": len(self.steps),
             "complete": True,

@@ -98,6 +98,11 @@ class Rig(abc.ABC):
         """What, besides the protocol spec, determines a trial's content (part of its id)."""
         return self.rig_type
 
+    def utc_now(self) -> str:
+        """The time stamped into a trial's record (ISO 8601, UTC): the wall clock on a real rig."""
+        from ..raw.writer import utc_now
+        return utc_now()
+
     @property
     @abc.abstractmethod
     def is_connected(self) -> bool: ...

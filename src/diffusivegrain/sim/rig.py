@@ -105,6 +105,14 @@ class SimRig(Rig):
         w.settle()
         w.time_s = 0.0
 
+    def utc_now(self) -> str:
+        """Simulated time since the trial's reset, on the Unix epoch: a simulated trial's record
+        depends on its spec alone, so identical captures are identical files (the capture's wall
+        time goes to MLflow)."""
+        import datetime as dt
+        t = self.world.time_s if self.world is not None else 0.0
+        return (dt.datetime(1970, 1, 1, tzinfo=dt.timezone.utc) + dt.timedelta(seconds=t)).isoformat(timespec="milliseconds")
+
     def execute(self, command: ActionCommand) -> ActionResult:
         w = self._require()
         n = self.cfg.frames_per_action

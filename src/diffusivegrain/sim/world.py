@@ -193,7 +193,8 @@ class SimWorld:
             hit = collide(self.obstacles, disp, damping, slack)
             for ob, (ddx, ddy) in zip(self.obstacles, disp):
                 self._move_in_tank(ob, float(ddx), float(ddy))
-            if resolve_contacts(self.obstacles) or hit:
+            cleared = self.clear_robot_body()
+            if resolve_contacts(self.obstacles) or hit or cleared:
                 slid_last = [True] * len(self.obstacles)
             if slid:
                 self.sand.seed_unstable()
@@ -247,6 +248,38 @@ class SimWorld:
     def _move_in_tank(self, ob: Obstacle, ddx: float, ddy: float) -> None:
         ob.x = min(max(ob.x + ddx, ob.radius), self.cfg.tank_mm[0] - ob.radius)
         ob.y = min(max(ob.y + ddy, ob.radius), self.cfg.tank_mm[1] - ob.radius)
+
+    def clear_robot_body(self) -> bool:
+        """The chassis is rigid and rides lower than any obstacle's top: an obstacle whose footprint
+        reaches under it is pushed out through the nearest face (then obstacle contacts are
+        resolved again). True if any obstacle moved."""
+        if self.robot is None or self.flipped or not self.obstacles:
+            return False
+        R, p = self.cfg.robot, self.robot
+        c, s_ = math.cos(p.phi), math.sin(p.phi)
+        hx, hy = R.width_mm / 2, R.length_mm / 2
+        moved = False
+        for ob in self.obstacles:
+            dx, dy = ob.x - p.x, ob.y - p.y
+            u, v = dx * s_ - dy * c, dx * c + dy * s_  # body frame: u right, v forward
+            r = ob.max_radius
+            qu, qv = abs(u) - hx, abs(v) - hy
+            if qu >= r or qv >= r or (qu > 0 and qv > 0 and math.hypot(qu, qv) >= r):
+                continue
+            if qu > 0 and qv > 0:  # beside a corner: out along the corner's normal
+                d = r - math.hypot(qu, qv)
+                nu, nv = math.copysign(qu, u), math.copysign(qv, v)
+                norm = math.hypot(nu, nv)
+                du, dv = d * nu / norm, d * nv / norm
+            elif r - qu <= r - qv:  # through the nearer side face
+                du, dv = math.copysign(r - qu, u), 0.0
+            else:
+                du, dv = 0.0, math.copysign(r - qv, v)
+            self._move_in_tank(ob, du * s_ + dv * c, -du * c + dv * s_)
+            moved = True
+        if moved:
+            resolve_contacts(self.obstacles)
+        return moved
 
     def _flow_near(self, ob: Obstacle) -> bool:
         dx = self.sand.dx
@@ -366,6 +399,7 @@ class SimWorld:
             if p < self.cfg.leg.passes - 1:
                 self.settle(max_chunks=self.cfg.leg.pass_settle_chunks)
         self.robot = self._moved(self.robot, du)
+        self.clear_robot_body()  # the chassis shoves what it walked onto
         rep.flow_iterations, rep.moved_mm3 = self.settle()
         return rep
 

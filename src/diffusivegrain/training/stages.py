@@ -143,7 +143,7 @@ def run_stage(kind: str, section: dict, size: str, train_ds: Dataset, val_ds: Da
                 out = env_metrics(p, val_ds, poses_fn, mpp, n, bs, pkw)
             else:
                 out = robot_metrics(p, val_ds, poses_fn, mpp, action_means, n, bs)
-            out["val_metrics_s"] = time.perf_counter() - t0
+            out["val_metrics_s"] = time.perf_counter() - t0  # logged, not stored (without_timings)
             return {k: v for k, v in out.items() if not math.isnan(v)}
 
         if mlf is not None:
