@@ -18,3 +18,5 @@ def test_errors_by_gap_counts_both_obstacles_of_each_pair(processed, tmp_path):
     assert set(res) == {"all", "fore_aft", "lateral"}
     path = fig10_figure({"GRAIN": res, "DiffusiveGRAIN": res}, tmp_path / "fig10.png")
     assert path.stat().st_size > 10_000
+    res["fore_aft_up"] = dict(res["fore_aft"])  # the default size's third direction draws too
+    assert fig10_figure({"GRAIN": res, "DiffusiveGRAIN": res}, tmp_path / "fig10b.png").stat().st_size > 10_000

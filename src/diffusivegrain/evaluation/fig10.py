@@ -90,8 +90,9 @@ def fig10_figure(results: dict[str, dict[str, dict[float, float]]], path: str | 
     for method, by_dir in results.items():
         for d, by_gap in by_dir.items():
             g = sorted(by_gap)
-            style = {"all": "-o", "fore_aft": ":", "lateral": "-."}.get(d, (0, (1, 4)))
-            ax.plot(g, [by_gap[x] for x in g], style, color=colours[method],
+            style = {"all": {"ls": "-", "marker": "o"}, "fore_aft": {"ls": ":"},
+                     "lateral": {"ls": "-."}}.get(d, {"ls": (0, (1, 4))})  # e.g. fore_aft_up: dotted
+            ax.plot(g, [by_gap[x] for x in g], **style, color=colours[method],
                     lw=2 if d == "all" else 1, label=f"{method} (ours, SIMULATED, {'pooled' if d == 'all' else d})")
         ax.plot(ref["gaps_cm"], ref[method], "--s", color=colours[method], alpha=0.5, label=f"{method} (authors' draft)")
     ax.set_xlabel("gap between the two obstacles (cm)")
