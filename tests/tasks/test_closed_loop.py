@@ -37,6 +37,10 @@ def test_image_events():
     assert image_events([(300, 300, 0.0), (301, 300, 0.01), (301, 301, 0.02)], lim) == ["stall"]
     assert image_events([(300, 300, 0.0), (301, 300, 0.01), (301, 301, 0.2)], lim) == []  # turned: not a stall
     assert image_events([(300, 300, 0.0), (310, 300, 0.0), (311, 300, 0.0)], lim) == []
+    still = [(300, 300, 0.0), (301, 300, 0.01), (301, 301, 0.02)]
+    assert image_events(still, lim, ["AF", "LP"]) == ["stall"]  # walked and did not move
+    assert image_events(still, lim, ["LP", "LFE"]) == []  # excavating in place is not a stall
+    assert image_events(still, lim, ["FP", "RFE"]) == []
 
 
 def test_sim_rollout_records_plans_and_reaches_an_easy_target(tmp_path):

@@ -6,8 +6,11 @@ poses) is recorded beside the frames in each step's ``plan`` field.
 
 A trial ends on success, at the step limit, when the planner stops (GRAIN's greedy policy finds no
 action that lowers the cost), or on a failure read from the images (``image_events``): the robot
-no longer visible (flipped), a stall (the robot moved less than ``stall_mm`` and turned less than
-``stall_deg`` over ``stall_steps`` actions) or the robot's centre within ``wall_margin_mm`` of a wall.
+no longer visible (flipped), a stall (over ``stall_steps`` locomotion actions in a row, the robot
+moved less than ``stall_mm`` and turned less than ``stall_deg``) or the robot's centre within
+``wall_margin_mm`` of a wall. Only the locomotion actions count towards a stall: the paper's FP, LFE
+and RFE are manipulation actions that trigger avalanches "while keeping the robot position change
+small", so a robot that stays put while excavating has not failed.
 """
 from __future__ import annotations
 
@@ -27,6 +30,7 @@ from ..vision.poses import VISION_PX
 from ..worldmodels import SystemState
 from .definitions import Task
 
+LOCOMOTION_ACTIONS = ("AF", "LP", "RP")  # the paper's actions that move or turn the robot
 TRACK_GATE_MM = 80.0  # an obstacle's detection in the next frame lies within this of where it was
 
 
@@ -48,8 +52,10 @@ class Limits:
                    float(f.get("stall_deg", 3.0)), float(f.get("wall_margin_mm", 40.0)))
 
 
-def image_events(robots: list, limits: Limits) -> list[str]:
-    """Failures read from the robot poses seen so far (None: not visible): flip | stall | out_of_tank."""
+def image_events(robots: list, limits: Limits, actions: list[str] | None = None) -> list[str]:
+    """Failures read from the robot poses seen so far (None: not visible): flip | stall | out_of_tank.
+    ``actions[i]`` is the action executed between ``robots[i]`` and ``robots[i + 1]``; a stall needs
+    the last ``stall_steps`` of them to be locomotion actions (all, when ``actions`` is None)."""
     if not robots:
         return []
     last = robots[-1]
@@ -60,7 +66,8 @@ def image_events(robots: list, limits: Limits) -> list[str]:
     if not (m <= last[0] <= TANK_MM[0] - m and m <= last[1] <= TANK_MM[1] - m):
         out.append("out_of_tank")
     k = limits.stall_steps
-    if len(robots) > k and robots[-1 - k] is not None:
+    walking = actions is None or (len(actions) >= k and all(a in LOCOMOTION_ACTIONS for a in actions[-k:]))
+    if walking and len(robots) > k and robots[-1 - k] is not None:
         a, b = np.asarray(robots[-1 - k]), np.asarray(last)
         if (math.hypot(*(b[:2] - a[:2])) < limits.stall_mm
                 and abs(math.degrees(wrap_angle(float(b[2] - a[2])))) < limits.stall_deg):
@@ -122,6 +129,7 @@ class PlannerSource:
     on_step: Callable[[StepInfo], None] | None = None
     guard: Callable[[int, SystemState], str | None] | None = None  # a stop reason before this step (deploy safety)
     robots: list = field(default_factory=list)
+    actions: list = field(default_factory=list)  # executed, one per step
     stop_reason: str | None = None
 
     def next_action(self, step: int, frame: DepthFrame, calibration: CameraCalibration):
@@ -142,11 +150,12 @@ class PlannerSource:
         if plan.action is None:
             self.stop_reason = "no_improvement"
             return None
+        self.actions.append(plan.action)
         return ActionCommand(plan.action), {**plan.summary(), "observed": state_record(state),
                                             "observed_cost": round(cost, 6)}
 
     def _stop(self, step: int, state: SystemState) -> str | None:
-        events = image_events(self.robots, self.limits)
+        events = image_events(self.robots, self.limits, self.actions)
         if events:
             return events[0]
         if self.task.score(state.robot, state.obstacles)["success"]:

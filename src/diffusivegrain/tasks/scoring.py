@@ -31,7 +31,7 @@ def score_rollout(path: str | Path, weights: CostWeights, limits: Limits, line_t
     for k, i in enumerate(frames):
         state = observe(DepthFrame(trial.frame(i), trial.frames[i]["timestamp"], i), trial.calibration)
         robots.append(state.robot)
-        ev = image_events(robots, limits)
+        ev = image_events(robots, limits, [st["action"] for st in trial.steps[:k]])
         if ev and failure is None:
             failure = ev[0]
     s = task.score(state.robot, state.obstacles)
