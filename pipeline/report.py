@@ -7,7 +7,7 @@ from pathlib import Path
 
 from diffusivegrain.config import load_params
 from diffusivegrain.reporting.page import status, write_report
-from diffusivegrain.tracking import finish_pipeline_run, stage_run
+from diffusivegrain.tracking import finish_pipeline_run, stage_run, stage_seconds
 from diffusivegrain.utils.repo import git_sha, reports_dir
 
 
@@ -18,7 +18,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     params = load_params(args.params)
     reports = reports_dir(params)
-    summary = write_report(params, reports, Path(params["capture"]["raw_dir"]), git_sha())
+    times = [] if args.no_track else stage_seconds()
+    summary = write_report(params, reports, Path(params["capture"]["raw_dir"]), git_sha(), times)
     missing = [f"{o.name} ({o.stage})" for o, ok in status(reports) if not ok]
     print(f"report: {reports / 'README.md'}; not produced: {', '.join(missing) or 'none'}")
     if not args.no_track:

@@ -38,6 +38,8 @@ def test_stages_of_one_pipeline_run_share_a_parent(store, monkeypatch):
     a_children = stages[stages["tags.mlflow.parentRunId"] == a["run_id"]]
     assert sorted(a_children["tags.dvc.stage"]) == ["capture", "convert"]
     assert set(a_children["tags.pipeline_run"]) == {"run-A"}
+    times = tracking.stage_seconds("run-A")  # the report page's stage wall times: this run's stages only
+    assert [st for st, _ in times] == ["capture", "convert"] and all(0 <= t < 60 for _, t in times)
 
 
 def test_pipeline_run_id_is_the_same_in_one_process_tree(monkeypatch):

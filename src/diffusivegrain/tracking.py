@@ -139,6 +139,19 @@ def stage_run(stage: str, size: str, params: dict | None = None, tags: dict | No
         yield mlflow
 
 
+def stage_seconds(run_id: str | None = None) -> list[tuple[str, float]]:
+    """(stage, wall seconds) of the stages this pipeline run ran, in the order they started (from
+    MLflow; stages DVC skipped as up to date have no run here)."""
+    mlflow = _setup()
+    client = mlflow.MlflowClient()
+    exp = mlflow.get_experiment_by_name(EXPERIMENT)
+    runs = client.search_runs([exp.experiment_id],
+                              f"tags.pipeline_run = '{run_id or pipeline_run_id()}' and tags.kind = 'stage'")
+    out = [(r.info.start_time, r.data.tags.get("dvc.stage", "?"), (r.info.end_time - r.info.start_time) / 1e3)
+           for r in runs if r.info.end_time]
+    return [(stage, sec) for _, stage, sec in sorted(out)]
+
+
 def log_predictor(mlflow: Any, predictor: Any, state_mm: Any, action: Any, name: str) -> Any:
     """Log a predictor as an MLflow PyTorch model, with signature and input example.
 

@@ -124,3 +124,12 @@ def test_fig3_ratio_csv_has_every_direction_and_the_papers_ratio():
                               "lateral": {"0": {"ratio": 1.02}}}}
     assert page.ratio_vs_gap_csv(spacing).splitlines() == [
         "gap_cm,fore_aft,lateral,paper_fore_aft", "0,0.9000,1.0200,0.42", "8,1.0000,,"]
+
+
+def test_stage_wall_times_are_on_the_page_not_in_the_summary(ws, params):
+    s = page.write_report(params, Path("reports/x"), Path("raw"), "abc", [("capture", 160.4), ("train_env", 780.0)])
+    text = (ws / "reports/x/README.md").read_text()
+    assert "| capture | 160 | 2.7 |" in text and "| train_env | 780 | 13.0 |" in text
+    assert "| **total** | 940 | 15.7 |" in text
+    assert not any("capture" in k or "seconds" in k for k in s)
+    assert "Stage wall times" not in page.render(params, Path("reports/x"), Path("raw"), "abc")

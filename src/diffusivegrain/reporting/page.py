@@ -249,7 +249,19 @@ def status(reports: Path) -> list[tuple[Output, bool]]:
     return [(o, bool(produced(o, reports))) for o in OUTPUTS]
 
 
-def render(params: dict, reports: Path, raw_dir: Path, git_sha: str) -> str:
+def stage_times_table(times: list[tuple[str, float]]) -> list[str]:
+    """The wall time of each stage this pipeline run ran (run-specific: on this page, never in
+    hashed outputs)."""
+    if not times:
+        return []
+    rows = [[stage, f"{sec:.0f}", f"{sec / 60:.1f}"] for stage, sec in times]
+    rows.append(["**total**", f"{sum(t for _, t in times):.0f}", f"{sum(t for _, t in times) / 60:.1f}"])
+    return ["## Stage wall times (this `dvc repro`, from MLflow)", "", _md_table(["stage", "s", "min"], rows),
+            "", "Stages DVC found up to date did not run and are not listed.", ""]
+
+
+def render(params: dict, reports: Path, raw_dir: Path, git_sha: str,
+           stage_times: list[tuple[str, float]] | None = None) -> str:
     source = data_source(raw_dir)
     head = [f"# DiffusiveGRAIN reproduction report: size `{params['size']}`, {source}", "",
             _md_table(["size", "git SHA", "data", "seeds"],
@@ -261,6 +273,7 @@ def render(params: dict, reports: Path, raw_dir: Path, git_sha: str) -> str:
     head += ["## Contents", "", _md_table(["output", "file", "stage", "status"],
                                           [[o.title, f"`{o.name}`", o.stage, "produced" if ok else MISSING]
                                            for o, ok in status(reports)]), ""]
+    head += stage_times_table(stage_times or [])
     body = ["## Tables", ""] + [_section(o, reports) + "\n" for o in OUTPUTS if o.kind == "table"]
     for n, kind, what in ((4, "env", "f_e, conditional DDPM U-Net"), (5, "robot", "f_r, U-Net")):
         body += [f"### Table {n}: {what} hyperparameters (params used at size `{params['size']}`)", "",
@@ -273,11 +286,12 @@ def render(params: dict, reports: Path, raw_dir: Path, git_sha: str) -> str:
     return "\n".join(head + body)
 
 
-def write_report(params: dict, reports: Path, raw_dir: Path, git_sha: str) -> dict[str, float | None]:
+def write_report(params: dict, reports: Path, raw_dir: Path, git_sha: str,
+                 stage_times: list[tuple[str, float]] | None = None) -> dict[str, float | None]:
     """Collect, then write README.md and summary.json into ``reports``; returns the summary."""
     reports.mkdir(parents=True, exist_ok=True)
     collect(reports)
-    write_bytes_atomic(reports / "README.md", render(params, reports, raw_dir, git_sha).encode())
+    write_bytes_atomic(reports / "README.md", render(params, reports, raw_dir, git_sha, stage_times).encode())
     s = summary(reports)
     write_json_atomic(reports / "summary.json", s)
     return s
