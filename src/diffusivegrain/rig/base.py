@@ -100,8 +100,8 @@ class Rig(abc.ABC):
 
     def utc_now(self) -> str:
         """The time stamped into a trial's record (ISO 8601, UTC): the wall clock on a real rig."""
-        from ..raw.writer import utc_now
-        return utc_now()
+        import datetime as dt
+        return dt.datetime.now(dt.timezone.utc).isoformat(timespec="milliseconds")
 
     @property
     @abc.abstractmethod
