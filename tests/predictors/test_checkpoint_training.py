@@ -199,3 +199,15 @@ def test_resume_refuses_another_normaliser(tmp_path, robot_ds):
     object.__setattr__(p, "normalizer", Normalizer(n.state_range_mm, n.delta_range_mm, delta_compand_mm=5.0))
     with pytest.raises(CheckpointConfigError, match="normalizer"):
         fit(p, robot_ds, None, tmp_path, "h", _cfg(epochs=2))
+
+
+def test_the_same_checkpoint_gives_the_same_bytes(tmp_path):
+    """A saved file depends on its content alone (the temp file's random name stays out of the
+    archive), so two clones that train the same model write identical, identically hashed files."""
+    from diffusivegrain.predictors.checkpoint import write_torch_dict
+
+    obj = {"model": {"w": torch.arange(6.0).reshape(2, 3)}, "epoch": 3}
+    a = write_torch_dict(tmp_path / "a" / "model.pt", obj)
+    b = write_torch_dict(tmp_path / "b" / "model.pt", obj)
+    assert a.read_bytes() == b.read_bytes()
+    assert torch.equal(torch.load(a, weights_only=True)["model"]["w"], obj["model"]["w"])

@@ -114,9 +114,16 @@ def save_checkpoint(path: str | os.PathLike, predictor: Predictor, dataset_hash:
         "model": {k: v.detach().cpu() for k, v in model.state_dict().items()},
         **training_state,
     }
+    return write_torch_dict(path, ckpt)
+
+
+def write_torch_dict(path: str | os.PathLike, obj: dict) -> Path:
+    """``torch.save`` atomically (temp file, then rename). Saved through a file object, so the
+    archive's internal folder is torch's fixed "archive", not the random temp name: the same
+    content gives the same bytes."""
     path = Path(path)
-    with atomic_path(path) as tmp:
-        torch.save(ckpt, tmp)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        torch.save(obj, f)
     return path
 
 

@@ -18,10 +18,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-import torch
 
-from ..predictors.checkpoint import read_torch_dict
-from ..utils.atomic import atomic_path
+from ..predictors.checkpoint import read_torch_dict, write_torch_dict
 from .base import WorldModel
 from .registry import get
 from .spec import InputSpec, InputSpecError
@@ -44,10 +42,7 @@ def save_world_model(path: str | os.PathLike, model: WorldModel) -> Path:
         raise ValueError(f"{model.name}: cannot save a world model without an input spec")
     payload = {"format": FORMAT, "format_version": FORMAT_VERSION, "method": model.name,
                "input_spec": model.input_spec.to_dict(), "config": model.config_dict(), "parts": model.part_dicts()}
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        torch.save(payload, tmp)
-    return path
+    return write_torch_dict(path, payload)
 
 
 def read_world_model_file(path: str | os.PathLike) -> dict[str, Any]:
