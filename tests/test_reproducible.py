@@ -39,9 +39,6 @@ def differences(a: Path, b: Path) -> list[str]:
 
 @pytest.mark.slow
 @pytest.mark.timeout(1500)
-@pytest.mark.xfail(strict=True, reason="known (run with --runxfail to list): raw/*/trial.json keeps wall-clock "
-                   "timestamps (raw differs, so do convert's trial checksums, every .h5 and the models' dataset "
-                   "hash); models/*/metrics.json keeps timings (train_samples_per_s, val_metrics_s)")
 def test_two_clones_give_identical_output_hashes(tmp_path):
     repos = [smoke_clone(tmp_path / name) for name in ("a", "b")]
     procs = [subprocess.Popen(["dvc", "repro"], cwd=r, env=smoke_env(r), stdout=subprocess.PIPE,
