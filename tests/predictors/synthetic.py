@@ -1,4 +1,4 @@
-"""A small synthetic stand-in for the issue-4 HDF5 Dataset and a blob 'vision module'.
+"""A small synthetic stand-in for the converted HDF5 Dataset and a blob 'vision module'.
 
 Env items: 1-3 Gaussian bumps (obstacles, 12 mm) on flat sand; the action is a coloured bar; the
 label moves the obstacle nearest the bar 3 px down-slope. Robot items: one 25 mm tall elongated

@@ -1,4 +1,4 @@
-"""pipeline/train_*.py through stage_main, with a stand-in for the issue-4 datasets module."""
+"""pipeline/train_*.py through stage_main, with a stand-in for the datasets module."""
 import json
 import sys
 import types
