@@ -113,6 +113,7 @@ def main() -> int:
     g.add_argument("--untrained", action="store_true", help="random weights of the size's architecture (timing)")
     ap.add_argument("--raw", default="raw", help="captured raw trials to take states from")
     ap.add_argument("--states", type=int, default=20)
+    ap.add_argument("--first", type=int, default=0, help="skip this many recorded states (split a run over processes)")
     ap.add_argument("--beam-widths", type=int, nargs="+", default=[3])
     ap.add_argument("--num-inference-steps", type=int, default=None, help="f_e sampler steps (both searches)")
     ap.add_argument("--no-exhaustive", action="store_true")
@@ -133,14 +134,14 @@ def main() -> int:
         model = load_world_model(args.model, **opts)
     grid = model.input_spec.grid
     weights = CostWeights.from_params(pl["costs"])
-    states = recorded_states(Path(args.raw), args.states, grid)
+    states = recorded_states(Path(args.raw), args.first + args.states, grid)[args.first:]
     print(f"{len(states)} recorded states from {args.raw}; sampler {sampler}")
     per_eval = unet_evals_per_step(int(sampler["num_inference_steps"]))
     rows = []
     for k, s in enumerate(states):
         task = task_for(s, weights)
         t0 = time.perf_counter()
-        row = {"state": k}
+        row = {"state": args.first + k}
         if not args.no_exhaustive:
             c0 = time.process_time()
             ex = TreeSearch(model, task.cost, pl["horizon"], pl["gamma"], None, pl["batch_size"]).plan(s)
