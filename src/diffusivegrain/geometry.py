@@ -30,6 +30,9 @@ ROBOT_ACTIONS: Final[dict[str, tuple[str, ...]]] = {
     "FP": ("LF", "RF"),
     "AF": ("LF", "RF", "LH", "RH"),
 }
+# Paper Sec. 2: AF moves the robot most, LP/RP turn it; FP, LFE and RFE are manipulation actions
+# that trigger avalanches "while keeping the robot position change small".
+LOCOMOTION_ACTIONS: Final = ("AF", "LP", "RP")
 MANIPULATOR_LEG_GROUPS: Final[dict[str, tuple[str, ...]]] = {
     "both": ("LF", "RF"),
     "left": ("LF",),

@@ -203,7 +203,7 @@ def without_timings(record: dict[str, float]) -> dict[str, float]:
 def progress_line(rec: dict[str, float], epochs: int, seconds: float) -> str:
     """One console line per epoch: losses, the validation metrics and the epoch's time."""
     parts = [f"epoch {int(rec['epoch'])}/{epochs}"]
-    parts += [f"{k} {v:.4g}" for k, v in rec.items() if k not in ("epoch", "lr") and not k.endswith(TIMING_SUFFIXES)]
+    parts += [f"{k} {v:.4g}" for k, v in without_timings(rec).items() if k not in ("epoch", "lr")]
     return "  ".join(parts + [f"{seconds:.0f} s"])
 
 

@@ -13,13 +13,14 @@ import hashlib
 import json
 import os
 import shutil
+import time
 from pathlib import Path
 from typing import Any, Callable
 
 import cv2
 import numpy as np
 
-from ..rig.base import DepthFrame
+from ..rig.base import DepthFrame, utc_stamp
 from ..rig.calibration import CameraCalibration
 from ..utils.atomic import fsync_dir
 from .format import (
@@ -34,7 +35,7 @@ PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRIT
 
 
 def utc_now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds")
+    return utc_stamp(time.time())
 
 
 def encode_depth_png(depth: np.ndarray) -> bytes:

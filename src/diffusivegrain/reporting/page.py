@@ -254,8 +254,8 @@ def stage_times_table(times: list[tuple[str, float]]) -> list[str]:
     hashed outputs)."""
     if not times:
         return []
-    rows = [[stage, f"{sec:.0f}", f"{sec / 60:.1f}"] for stage, sec in times]
-    rows.append(["**total**", f"{sum(t for _, t in times):.0f}", f"{sum(t for _, t in times) / 60:.1f}"])
+    total = sum(sec for _, sec in times)
+    rows = [[stage, f"{sec:.0f}", f"{sec / 60:.1f}"] for stage, sec in times + [("**total**", total)]]
     return ["## Stage wall times (this `dvc repro`, from MLflow)", "", _md_table(["stage", "s", "min"], rows),
             "", "Stages DVC found up to date did not run and are not listed.", ""]
 

@@ -7,6 +7,8 @@ simulated and real rigs are indistinguishable after capture.
 from __future__ import annotations
 
 import abc
+import datetime as _dt
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -88,6 +90,11 @@ class ActionResult:
     commanded: dict[str, Any] = field(default_factory=dict)  # what the rig actually executed
 
 
+def utc_stamp(seconds: float) -> str:
+    """Seconds since the Unix epoch as an ISO 8601 UTC stamp (ms), as trials record them."""
+    return _dt.datetime.fromtimestamp(seconds, _dt.timezone.utc).isoformat(timespec="milliseconds")
+
+
 class Rig(abc.ABC):
     """A tank, a depth camera and an actuator (gantry manipulator or quadruped)."""
 
@@ -100,8 +107,7 @@ class Rig(abc.ABC):
 
     def utc_now(self) -> str:
         """The time stamped into a trial's record (ISO 8601, UTC): the wall clock on a real rig."""
-        import datetime as dt
-        return dt.datetime.now(dt.timezone.utc).isoformat(timespec="milliseconds")
+        return utc_stamp(time.time())
 
     @property
     @abc.abstractmethod

@@ -11,7 +11,7 @@ import numpy as np
 
 from .. import __version__
 from ..geometry import MANIPULATOR_LEG_GROUPS, ROBOT_ACTIONS, ROTATION_S, legs_for
-from ..rig.base import ActionCommand, ActionResult, DepthFrame, DeviceNotConnectedError, Rig, TrialSetup
+from ..rig.base import ActionCommand, ActionResult, DepthFrame, DeviceNotConnectedError, Rig, TrialSetup, utc_stamp
 from ..rig.calibration import CameraCalibration
 from .camera import DepthCamera
 from .config import SimConfig
@@ -109,9 +109,7 @@ class SimRig(Rig):
         """Simulated time since the trial's reset, on the Unix epoch: a simulated trial's record
         depends on its spec alone, so identical captures are identical files (the capture's wall
         time goes to MLflow)."""
-        import datetime as dt
-        t = self.world.time_s if self.world is not None else 0.0
-        return (dt.datetime(1970, 1, 1, tzinfo=dt.timezone.utc) + dt.timedelta(seconds=t)).isoformat(timespec="milliseconds")
+        return utc_stamp(self.world.time_s if self.world is not None else 0.0)
 
     def execute(self, command: ActionCommand) -> ActionResult:
         w = self._require()

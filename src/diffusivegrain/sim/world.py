@@ -271,7 +271,7 @@ class SimWorld:
                 nu, nv = math.copysign(qu, u), math.copysign(qv, v)
                 norm = math.hypot(nu, nv)
                 du, dv = d * nu / norm, d * nv / norm
-            elif r - qu <= r - qv:  # through the nearer side face
+            elif qu >= qv:  # through the nearer side face
                 du, dv = math.copysign(r - qu, u), 0.0
             else:
                 du, dv = 0.0, math.copysign(r - qv, v)

@@ -21,7 +21,7 @@ from typing import Callable
 import cv2
 import numpy as np
 
-from ..geometry import TANK_MM, match, wrap_angle
+from ..geometry import LOCOMOTION_ACTIONS, TANK_MM, match, wrap_angle
 from ..planning.search import state_record
 from ..rig.base import ActionCommand, DepthFrame
 from ..rig.calibration import CameraCalibration
@@ -30,7 +30,6 @@ from ..vision.poses import VISION_PX
 from ..worldmodels import SystemState
 from .definitions import Task
 
-LOCOMOTION_ACTIONS = ("AF", "LP", "RP")  # the paper's actions that move or turn the robot
 TRACK_GATE_MM = 80.0  # an obstacle's detection in the next frame lies within this of where it was
 
 
