@@ -36,8 +36,9 @@ sim:
     throw_distance_mm: 25.0
     throw_spread_mm: 18.0
   robot:
-    stride_mm: 55.5                 # identified against the AF fore-aft change, in [5, pi R = 94.2]
-    passive_drag_ratio: 12.0
+    stride_mm: 54.8                 # identified against the AF fore-aft change, in [5, pi R = 94.2]
+    passive_drag_ratio: 6.0         # identified against the FP and LP fore-aft changes, in [2, 20]
+    com_height_mm: 30.0             # identified with it, in [30, 80]: at the lower bound (the leg hubs)
     gravity_slip_mm: 2.0
   camera:
     width: 848

@@ -5,10 +5,11 @@
     python benchmarks/calibrate_sim.py --json calibration.json
 
 The paper does not give the obstacles' make-up (infill, burial), the sand-obstacle drag, the
-leg's placement relative to the obstacle pair, or the leg's stride. Each is identified here within
+leg's placement relative to the obstacle pair, the leg's stride, a planted leg's resistance or the
+robot's centre of mass. Each is identified here within
 declared physical bounds (``PARAMS``, with the source of each bound) against the calibration
 targets and only those (``TARGETS``): the Fig. 3 fore-aft ratios at 0 and 2 cm (paper text) and
-the robot's AF fore-aft change (authors' draft plot data), all read from
+the robot's AF, FP and LP fore-aft changes (authors' draft plot data), all read from
 ``diffusivegrain.reporting.paper_reference()``. Everything under "validation" is measured
 afterwards and never enters the fit; Tables 1-3 and Fig. 10 are never looked at.
 
@@ -58,6 +59,12 @@ PARAMS = (
     Param("sim.robot.stride_mm", 5.0, 94.2, (),
           "forward travel of a rotating C-leg per half turn: 0 (full slip) to pi R = 94.2 mm (rolling "
           "without slip, R = 30 mm)"),
+    Param("sim.robot.passive_drag_ratio", 2.0, 20.0, (3.0, 4.0, 5.0, 6.0, 8.0, 12.0),
+          "resistance of a planted leg over a rotating, fluidising one; not published for this robot: "
+          "2 (a planted leg barely resists more) to 20 (a planted leg is all but anchored)"),
+    Param("sim.robot.com_height_mm", 30.0, 80.0, (30.0, 40.0, 55.0, 70.0),
+          "centre of mass above the leg contacts: from the leg hubs, where the four servos sit (30 mm, "
+          "the C-leg radius), to the top of the 80 mm chassis"),
 )
 
 _REF = paper_reference()["fig3"]
@@ -66,7 +73,10 @@ TARGETS = {
     "fore_aft_ratio_0cm": _RATIO[0],
     "fore_aft_ratio_2cm": _RATIO[2],
     "robot_AF_fore_aft_mm": 10.0 * float(_REF["robot_fore_aft_cm"]["AF"]),
+    "robot_FP_fore_aft_mm": 10.0 * float(_REF["robot_fore_aft_cm"]["FP"]),
+    "robot_LP_fore_aft_mm": 10.0 * float(_REF["robot_fore_aft_cm"]["LP"]),
 }
+STANCE_ACTIONS = ("FP", "LP")  # calibration; RP, LFE and RFE stay for validation
 ROBOT_DRAFT_MM = {a: 10.0 * float(v) for a, v in _REF["robot_fore_aft_cm"].items() if a != "source"}
 
 
@@ -131,7 +141,7 @@ def spacing_loss(r: dict) -> float:
 
 def fit_spacing(start: dict, repeats: int, log) -> tuple[dict, dict]:
     """Grid over the declared grid points, then coordinate refinement inside the bounds."""
-    keys = [p for p in PARAMS if p.grid]
+    keys = [p for p in PARAMS if p.grid and not p.key.startswith("sim.robot.")]
     best, best_r, best_loss = None, None, float("inf")
     for combo in itertools.product(*(p.grid for p in keys)):
         values = {**start, **{p.key: v for p, v in zip(keys, combo)}}
@@ -169,6 +179,39 @@ def fit_stride(values: dict, trials: int, log) -> tuple[dict, float]:
         lo, hi = (mid, hi) if af < target else (lo, mid)
     stride = 0.5 * (lo + hi)
     return {**values, p.key: stride}, robot_changes({**values, p.key: stride}, trials, actions=("AF",))["AF"]["fore_aft_mm"]
+
+
+def stance_loss(r: dict) -> float:
+    """Squared log ratios to the FP and LP draft values (both are small, so ratios, not mm)."""
+    return sum(math.log(max(r[a]["fore_aft_mm"], 1e-3) / TARGETS[f"robot_{a}_fore_aft_mm"]) ** 2
+               for a in STANCE_ACTIONS)
+
+
+def fit_stance(values: dict, trials: int, log) -> tuple[dict, dict]:
+    """Planted-leg resistance and centre-of-mass height -> FP and LP fore-aft: grid, then refinement."""
+    keys = [p for p in PARAMS if p.key in ("sim.robot.passive_drag_ratio", "sim.robot.com_height_mm")]
+    best, best_r, best_loss = None, None, float("inf")
+
+    def score(v: dict):
+        r = robot_changes(v, trials, actions=STANCE_ACTIONS)
+        return r, stance_loss(r)
+
+    for combo in itertools.product(*(p.grid for p in keys)):
+        v = {**values, **{p.key: x for p, x in zip(keys, combo)}}
+        r, loss = score(v)
+        log(f"  grid {combo}: FP {r['FP']['fore_aft_mm']:.2f} mm, LP {r['LP']['fore_aft_mm']:.2f} mm, loss {loss:.4f}")
+        if loss < best_loss:
+            best, best_r, best_loss = v, r, loss
+    assert best is not None
+    for step in (0.25, 0.1):
+        for p in keys:
+            for sign in (-1, 1):
+                x = min(max(best[p.key] + sign * step * (p.high - p.low) / 4, p.low), p.high)
+                r, loss = score({**best, p.key: x})
+                if loss < best_loss:
+                    best, best_r, best_loss = {**best, p.key: x}, r, loss
+                    log(f"  refine {p.key}={x:.3g}: loss {loss:.4f}")
+    return best, best_r
 
 
 def terrain_memory(values: dict, histories: int = 5) -> dict:
@@ -225,6 +268,7 @@ def sensitivity(values: dict, repeats: int, trials: int) -> dict:
     out = {}
     base_s = spacing_ratios(values, repeats)
     base_af = robot_changes(values, trials, actions=("AF",))["AF"]["fore_aft_mm"]
+    base_stance = robot_changes(values, trials, actions=STANCE_ACTIONS)
     for p in PARAMS:
         v = min(values[p.key] + 0.1 * (p.high - p.low), p.high)
         if v == values[p.key]:
@@ -233,6 +277,10 @@ def sensitivity(values: dict, repeats: int, trials: int) -> dict:
         row = {"step": v - values[p.key]}
         if p.key == "sim.robot.stride_mm":
             row["robot_AF_fore_aft_mm"] = robot_changes(moved, trials, actions=("AF",))["AF"]["fore_aft_mm"] - base_af
+        elif p.key.startswith("sim.robot."):
+            r = robot_changes(moved, trials, actions=STANCE_ACTIONS)
+            for a in STANCE_ACTIONS:
+                row[f"robot_{a}_fore_aft_mm"] = r[a]["fore_aft_mm"] - base_stance[a]["fore_aft_mm"]
         else:
             r = spacing_ratios(moved, repeats)
             row["fore_aft_ratio_0cm"] = r["fore_aft_ratio_0cm"] - base_s["fore_aft_ratio_0cm"]
@@ -252,17 +300,25 @@ def main() -> None:
     cfg = SimConfig()
     start = {"sim.obstacle.print_fill": cfg.obstacle.print_fill, "sim.obstacle.embed_mm": cfg.obstacle.embed_mm,
              "sim.obstacle.rft_n_cm3": cfg.obstacle.rft_n_cm3, "pre_spacing.leg_offset_mm": 40.0,
-             "sim.robot.stride_mm": cfg.robot.stride_mm}
+             "sim.robot.stride_mm": cfg.robot.stride_mm,
+             "sim.robot.passive_drag_ratio": cfg.robot.passive_drag_ratio,
+             "sim.robot.com_height_mm": cfg.robot.com_height_mm}
     log("# Simulator calibration (SIMULATED; ground truth)")
     log("\n## Fit: obstacle mechanics and leg placement -> Fig. 3 fore-aft ratios at 0 and 2 cm")
     fitted, fit_r = fit_spacing(start, repeats, log)
     log("\n## Fit: stride -> robot AF fore-aft")
     fitted, af = fit_stride(fitted, trials, log)
+    log("\n## Fit: planted-leg resistance and centre of mass -> robot FP and LP fore-aft")
+    fitted, stance = fit_stance(fitted, trials, log)
+    log("\n## Refit: stride -> robot AF fore-aft, at the fitted stance")
+    fitted, af = fit_stride(fitted, trials, log)
     report: dict = {"parameters": {p.key: {"value": fitted[p.key], "bounds": [p.low, p.high], "source": p.source}
                                    for p in PARAMS},
                     "calibration": {"fore_aft_ratio_0cm": [fit_r["fore_aft_ratio_0cm"], TARGETS["fore_aft_ratio_0cm"]],
                                     "fore_aft_ratio_2cm": [fit_r["fore_aft_ratio_2cm"], TARGETS["fore_aft_ratio_2cm"]],
-                                    "robot_AF_fore_aft_mm": [af, TARGETS["robot_AF_fore_aft_mm"]]}}
+                                    "robot_AF_fore_aft_mm": [af, TARGETS["robot_AF_fore_aft_mm"]],
+                                    **{f"robot_{a}_fore_aft_mm": [stance[a]["fore_aft_mm"], TARGETS[f"robot_{a}_fore_aft_mm"]]
+                                       for a in STANCE_ACTIONS}}}
     log("\n## Validation (never fitted)")
     val: dict = {}
     val["spacing"] = spacing_ratios(fitted, repeats, gaps=(0, 2, 4, 8), directions=("fore_aft", "lateral"))

@@ -132,7 +132,23 @@ def test_slope_shifts_leg_load_down_slope():
     up = w.leg_loads(Pose(300, 300, math.pi / 2))  # facing up-slope: the hind legs carry more
     assert sum(up.values()) == pytest.approx(4.0)
     assert up["LH"] == pytest.approx(up["RH"]) and up["LF"] == pytest.approx(up["RF"])
-    assert up["LH"] > 1.2 > 0.8 > up["LF"]
+    shift = math.tan(math.radians(20.0)) * SimConfig().robot.com_height_mm / SimConfig().robot.leg_y_mm
+    assert up["LH"] == pytest.approx(1.0 + shift) and up["LF"] == pytest.approx(1.0 - shift)
+
+
+def test_planted_legs_hold_the_body_on_the_slope():
+    """Static friction of a planted leg holds its share of the weight (tan 24 deg < mu): a robot
+    with no leg turning stays put, and one front leg turning still gains ground up the slope."""
+    from diffusivegrain.sim.world import BODY_LEG_OFFSETS, Pose, SimWorld
+
+    w = SimWorld(SimConfig(), 24.0, np.random.default_rng(0))
+    w.groom()
+    pose = Pose(300.0, 250.0, math.pi / 2)
+    R = w.cfg.robot
+    legs = w.leg_positions(pose, tuple(BODY_LEG_OFFSETS), R.leg_x_mm, R.leg_y_mm)
+    assert np.allclose(w._body_motion(pose, (), legs), 0.0)
+    single = np.mean([w._body_motion(pose, ("LF",), legs)[1] for _ in range(20)])
+    assert single > 0.0
     across = w.leg_loads(Pose(300, 300, 0.0))  # facing +x: the right side is down-hill
     assert across["RF"] > across["LF"] and across["RH"] > across["LH"]
 

@@ -65,15 +65,15 @@ class RobotConfig:
     length_mm: float = 150.0
     leg_x_mm: float = 67.5  # lateral offset of leg centres
     leg_y_mm: float = 60.0  # fore-aft offset of leg centres
-    stride_mm: float = 55.5  # forward travel of a rotating leg per interaction before slip; identified
-    passive_drag_ratio: float = 12.0  # planted leg resistance / rotating (fluidising) leg resistance
+    stride_mm: float = 54.8  # forward travel of a rotating leg per interaction before slip; identified
+    passive_drag_ratio: float = 6.0  # planted leg resistance / rotating (fluidising) leg resistance; identified
     gravity_slip_mm: float = 2.0  # down-slope slip per interaction with all legs rotating, at 20 deg
     slip_per_deg: float = 0.03  # extra slip per degree of local up-hill pitch beyond the slope
     loose_slip_per_mm: float = 0.02  # extra slip per mm of disturbed sand under the leg
     stride_noise: float = 0.12  # granular variability of each leg's stride
-    # centre of mass above the leg contacts: between the leg hubs and the 80 mm chassis top
-    # (estimate from the robot's geometry: 10-15 cm tall with legs, 849 g mostly in the chassis)
-    com_height_mm: float = 55.0
+    # centre of mass above the leg contacts, identified in [30, 80] mm: the leg hubs (where the
+    # four servos sit) to the chassis top; the fit lies at the hubs
+    com_height_mm: float = 30.0
     body_height_mm: float = 80.0
     head_height_mm: float = 110.0
 

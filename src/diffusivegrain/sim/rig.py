@@ -23,7 +23,7 @@ PARK_Y_MM = 2000.0  # gantry park position, beyond the camera's view
 # Version of the simulated physics and rendering: bump it with every change to sim/ that changes
 # what a trial produces (frames or ground truth), so trials from the old physics get new ids.
 # Edits that change no output (comments, refactors) keep it, and keep every captured trial.
-PHYSICS_VERSION = 4  # 4: the chassis keeps obstacles out from under it; simulated-time trial stamps
+PHYSICS_VERSION = 5  # 5: planted legs hold their share of the weight; stance identified against FP and LP
 
 
 class SimRig(Rig):

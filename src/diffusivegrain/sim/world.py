@@ -422,7 +422,9 @@ class SimWorld:
         planted legs resist with ``passive_drag_ratio`` times more. Each leg's resistance scales
         with the normal load it carries (Coulomb friction of a planted leg; granular resistive
         force grows with the pressure under a rotating one), and on the incline the load shifts
-        down-slope (``leg_loads``). Gravity pulls the body down-slope.
+        down-slope (``leg_loads``). Gravity pulls the body down-slope through the share of the
+        weight the rotating legs carry: a planted leg holds its share by static friction (the
+        bed's slopes lie below the repose angle, tan(slope) < mu), a fluidised one cannot.
         Minimises sum_i C_i |A_i u - d_i|^2 - 2 g.u over u = (dx, dy, dphi).
         """
         R = self.cfg.robot
@@ -443,8 +445,9 @@ class SimWorld:
             sum_c_all += c
             M += c * A.T @ A
             rhs += c * A.T @ d
-        # Gravity: calibrated so that with all four legs rotating it slips gravity_slip_mm at 20 deg.
-        g_mag = R.gravity_slip_mm * 4.0 * math.sin(phi_s) / math.sin(math.radians(20.0))
+        # Gravity: with all four legs rotating the body slips gravity_slip_mm at 20 deg.
+        unheld = sum(loads[leg] for leg in active) / len(BODY_LEG_OFFSETS)
+        g_mag = R.gravity_slip_mm * 4.0 * unheld * math.sin(phi_s) / math.sin(math.radians(20.0))
         down_world = np.array([0.0, -1.0])
         fx, fy = math.cos(pose.phi), math.sin(pose.phi)
         g_body = np.array([down_world @ np.array([fy, -fx]), down_world @ np.array([fx, fy])]) * g_mag
