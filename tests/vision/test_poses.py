@@ -65,3 +65,27 @@ def test_action_image_geometry():
     assert im[1].max() == 0  # no green
     # entry 30 mm ahead of the hub (y = 330 -> row 179)
     assert abs(rows[0] - 179) <= 1
+
+
+def test_an_obstacle_against_the_robots_front_is_read():
+    """Ahead of the robot the keep-out zone is the body's rim only: an obstacle resting against
+    the front face, where the robot meets obstacles, is found; the wide zone kept behind and
+    beside the legs (their thrown sand) would hide it."""
+    import dataclasses
+
+    from diffusivegrain.rig import ObstacleSpec, TrialSetup
+    from diffusivegrain.sim import SimConfig, SimRig
+    from diffusivegrain.vision.poses import VisionConfig
+
+    rig = SimRig(SimConfig())
+    rig.connect()
+    rig.reset(TrialSetup("robot", 20.0, (ObstacleSpec(300.0, 340.0),), 0.0, (300.0, 250.0), 3))
+    gt = rig.ground_truth()
+    ob = gt["obstacles"][0]
+    assert ob["y"] - gt["robot"][1] < 75.0 + ob["radius"] + 6.0  # touching the front face
+    g4, g = TankGrid(400), TankGrid(200)
+    h = cv2.resize(height_map(rig.observe().depth, rig.calibration(), g4), (200, 200), interpolation=cv2.INTER_AREA)
+    found = detect(h, g).obstacles
+    assert len(found) == 1 and math.dist(found[0], (ob["x"], ob["y"])) < 6.0
+    wide = dataclasses.replace(VisionConfig(), obstacle_front_pad_mm=VisionConfig().robot_pad_mm)
+    assert not any(math.dist(f, (ob["x"], ob["y"])) < 6.0 for f in detect(h, g, wide).obstacles)
