@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def run(mlf):
         for name in p.get("datasets", ["manipulator", "robot", "experiment"]):
-            r = convert_dataset(raw, out / f"{name}.h5", name, cfg, size=params["size"])
+            r = convert_dataset(raw, out / f"{name}.h5", name, cfg, size=params["size"], progress=True)
             s = r.summary()
             s["planned_trials"] = len(plan[name]) if name in plan else None  # more than n_trials: a subset
             s["goals_met"] = goals_met(s["pose_errors"], has_robot=DATASETS[name].kind == "robot",

@@ -296,9 +296,12 @@ def trial_paths(raw_roots: str | Path | list, dataset: str) -> list[tuple[str, P
 
 
 def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: str, cfg: ConvertConfig,
-                    size: str = "", pool=None) -> ConvertResult:
+                    size: str = "", pool=None, progress: bool = False) -> ConvertResult:
     """Convert one dataset from one raw folder or several. Any bad trial raises ConvertError
-    (nothing is written) unless ``cfg.skip_bad``, which records it in ``result.skipped`` and goes on."""
+    (nothing is written) unless ``cfg.skip_bad``, which records it in ``result.skipped`` and goes on.
+    ``progress`` shows a bar over trials with the frames converted."""
+    from tqdm import tqdm
+
     if dataset not in DATASETS:
         raise ValueError(f"dataset must be one of {tuple(DATASETS)}, got {dataset!r}")
     out_path = Path(out_path)
@@ -329,7 +332,9 @@ def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: 
         for e in pre_bad:
             res.skipped.append({"trial_id": str(e).split(":")[0].removeprefix("trial "), "reason": str(e)})
         timing = {"decode": 0.0, "rectify": 0.0, "detect": 0.0}
-        for r in results:
+        bar = tqdm(results, total=len(jobs) - len(pre_bad), desc=f"convert {dataset}", unit="trial",
+                   disable=not progress)
+        for r in bar:
             if isinstance(r, ConvertError):
                 if not cfg.skip_bad:
                     raise r
@@ -345,6 +350,7 @@ def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: 
             sm["state_frame"] = sm["state_frame"] + first
             sm["next_frame"] = sm["next_frame"] + first
             writer.add_samples({**sm, "trial": np.full(len(sm["step"]), t_index, np.int32)})
+            bar.set_postfix(frames=writer.n_frames, refresh=False)
             sample_split += [split] * len(sm["step"])
             res.errors.merge(r["errors"])
             for flag, count in zip(*np.unique(fr["robot_flag"], return_counts=True)):
