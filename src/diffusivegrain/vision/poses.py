@@ -197,6 +197,12 @@ def _wall_ridge(stat: np.ndarray, comp: np.ndarray, shape: tuple[int, int], b: i
     return max(rw, rh) > 1.6 * max(min(rw, rh), 1.0)
 
 
+def _touches_strip(mask: np.ndarray, b: int) -> bool:
+    ys, xs = np.nonzero(mask)
+    H, W = mask.shape
+    return bool(ys.min() <= b + 1 or xs.min() <= b + 1 or ys.max() >= H - b - 2 or xs.max() >= W - b - 2)
+
+
 def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: VisionConfig) -> list[tuple[float, float]]:
     mmpx = grid.mm_per_px
     # the interpolated rim around a body is not an obstacle
@@ -216,11 +222,11 @@ def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: Visi
     gy = cv2.Sobel(sm, cv2.CV_32F, 0, 1, ksize=3) / (8 * mmpx)
     grad = np.hypot(gx, gy)
     keep = np.zeros(n, bool)
+    ridge = np.zeros(n, bool)  # sand piled along a wall, maybe with an obstacle beside it
     for i in range(1, n):
         if stats[i, cv2.CC_STAT_AREA] * mmpx**2 >= cfg.obstacle_min_area_mm2:
-            if _wall_ridge(stats[i], lab == i, rel.shape, b):
-                continue
             keep[i] = rel[lab == i].max() >= cfg.obstacle_peak_mm
+            ridge[i] = keep[i] and _wall_ridge(stats[i], lab == i, rel.shape, b)
     mask = keep[lab]
     if not mask.any():
         return []
@@ -243,10 +249,14 @@ def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: Visi
         area = core.sum() * mmpx**2
         if area < cfg.obstacle_min_area_mm2 * 0.5:
             continue
+        # of a wall ridge, only the segments whose core stands clear of the wall strip are read
+        on_ridge = bool(ridge[lab[seg]].any())
+        if on_ridge and _touches_strip(core, b):
+            continue
         # taller than any obstacle: a body part outside the body mask; no steep flank: sand
         flank = grad[cv2.dilate(core.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0]
         if peak > cfg.obstacle_max_mm or (flank >= cfg.flank_slope).mean() < cfg.flank_fraction \
-                or np.percentile(flank, 90) < cfg.flank_p90_slope:
+                or np.percentile(flank, 90) < (cfg.flank_slope if on_ridge else cfg.flank_p90_slope):
             continue
         ys, xs = np.nonzero(core)
         w = rel[ys, xs].astype(np.float64)
