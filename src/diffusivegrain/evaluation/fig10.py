@@ -21,7 +21,7 @@ from ..reporting import paper_reference
 from ..worldmodels.grain import GRAIN, obstacle_slots
 from ..worldmodels.base import SystemState
 from ..worldmodels.diffusive_grain import DiffusiveGRAIN
-from ..worldmodels.scene import observe
+from ..worldmodels.scene import carry_obstacles, observe
 from ..predictors.poses import MOVE_SCALE_MM
 
 
@@ -52,7 +52,7 @@ def predict_fe(model: DiffusiveGRAIN, samples: list[dict]) -> list[np.ndarray]:
     I = torch.from_numpy(np.stack([s["height"] for s in samples]))[:, None]
     A = torch.from_numpy(np.stack([s["action"] for s in samples]).astype(np.float32) / 127.5 - 1.0)
     img = env.predict(I, A, **model._env_kw(len(samples)))[:, 0].numpy()
-    return [observe(im, s["mm_per_px"], previous=s["obstacles"]).obstacles for s, im in zip(samples, img)]
+    return [carry_obstacles(s["obstacles"], observe(im, s["mm_per_px"]).obstacles) for s, im in zip(samples, img)]
 
 
 @torch.no_grad()

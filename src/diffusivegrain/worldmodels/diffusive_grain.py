@@ -10,9 +10,8 @@ One step, per state (I_t, x_0) and robot action a:
    are in-painted from the surrounding sand (``cv2.inpaint``, Telea: a distance-weighted mean of the
    known pixels around the hole), then the pixels p_{t+1} are copied from I_r. So p_t \\ p_{t+1}
    gets the mean of the surrounding pixels and no robot height is left there.
-5. Poses are read from the combined image by the same vision module; the obstacles of I_t are
-   carried into it with their identities, and one the detector misses there is sought near where
-   it was (``scene.observe``).
+5. Poses are read from the combined image by the same vision module; obstacles keep their
+   identities (``scene.carry_obstacles``).
 """
 from __future__ import annotations
 
@@ -27,7 +26,7 @@ from ..predictors.base import Predictor
 from ..predictors.checkpoint import predictor_from_part, predictor_part
 from .base import SystemState, WorldModel
 from .registry import register
-from .scene import action_batch, observe, robot_mask
+from .scene import action_batch, carry_obstacles, observe, robot_mask
 from .spec import InputSpec
 
 INPAINT_RADIUS_PX = 3
@@ -82,9 +81,9 @@ class _ImageStep(WorldModel):
 
     def _next_state(self, prev: SystemState, image: np.ndarray, extras: dict[str, Any],
                     fallback_robot: np.ndarray | None = None) -> SystemState:
-        seen = observe(image, self.input_spec.mm_per_px, previous=prev.obstacles)
+        seen = observe(image, self.input_spec.mm_per_px)
         robot = seen.robot if seen.robot is not None else fallback_robot
-        return SystemState(robot=robot, obstacles=seen.obstacles, height_mm=image,
+        return SystemState(robot=robot, obstacles=carry_obstacles(prev.obstacles, seen.obstacles), height_mm=image,
                            mm_per_px=self.input_spec.mm_per_px,
                            extras={"robot_mask": seen.extras["robot_mask"], **extras})
 
