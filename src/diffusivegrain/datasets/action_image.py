@@ -34,14 +34,17 @@ def render_action(grid: TankGrid, hubs: list[tuple[float, float]], heading: floa
     """(3, H, W) uint8 RGB action image for legs at ``hubs`` sweeping along ``heading``."""
     h, w = grid.shape
     mmpx = grid.mm_per_px
-    out = np.zeros((3, h, w), np.float32)
+    out = np.zeros((3, h, w), np.uint8)
     c, s = math.cos(heading), math.sin(heading)
     L, half, ahead = spec.effective_length_mm, spec.width_mm / 2, spec.ahead_mm
-    reach = L + spec.width_mm + 2 * mmpx
+    pad = 2 * mmpx
+    corners = [(S, T) for S in (ahead - L - pad, ahead + pad) for T in (-half - pad, half + pad)]
+    dx = [S * c - T * s for S, T in corners]
+    dy = [S * s + T * c for S, T in corners]
     for hx, hy in hubs:
-        # pixel box around the path
-        c0, r0 = grid.to_px(hx - reach, hy + reach)
-        c1, r1 = grid.to_px(hx + reach, hy - reach)
+        # pixel box around the path: the strip's corners, a pixel or two beyond its edges
+        c0, r0 = grid.to_px(hx + min(dx), hy + max(dy))
+        c1, r1 = grid.to_px(hx + max(dx), hy + min(dy))
         j0, j1 = max(int(math.floor(c0)), 0), min(int(math.ceil(c1)) + 1, w)
         i0, i1 = max(int(math.floor(r0)), 0), min(int(math.ceil(r1)) + 1, h)
         if j0 >= j1 or i0 >= i1:
@@ -56,10 +59,10 @@ def render_action(grid: TankGrid, hubs: list[tuple[float, float]], heading: floa
         cov_s = np.clip(0.5 + np.minimum(ahead - S, S - (ahead - L)) / mmpx, 0.0, 1.0)
         a = cov_t * cov_s
         f = np.clip((ahead - S) / L, 0.0, 1.0)  # 0 at entry (blue) .. 1 at exit (red)
-        sub = out[:, i0:i1, j0:j1]
-        np.maximum(sub[0], a * f, out=sub[0])
-        np.maximum(sub[2], a * (1.0 - f), out=sub[2])
-    return np.rint(out * 255.0).astype(np.uint8)
+        sub = out[:, i0:i1, j0:j1]  # rounding is monotone: the max of rounded paths = rounded max
+        np.maximum(sub[0], np.rint(a * f * 255.0).astype(np.uint8), out=sub[0])
+        np.maximum(sub[2], np.rint(a * (1.0 - f) * 255.0).astype(np.uint8), out=sub[2])
+    return out
 
 
 def action_image(grid: TankGrid, kind: str, pose: tuple[float, float, float] | None, action: str,

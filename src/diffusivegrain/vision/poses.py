@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from .grid import TankGrid
 
@@ -185,22 +186,21 @@ def _robot_pose(chassis: np.ndarray, height: np.ndarray, grid: TankGrid, cfg: Vi
     return float(x_mm), float(y_mm), cands
 
 
+def _touches_strip(rows: tuple[int, int], cols: tuple[int, int], shape: tuple[int, int], b: int) -> bool:
+    """Whether a pixel box (first and last row, first and last column) reaches the wall strip of width b."""
+    H, W = shape
+    return rows[0] <= b + 1 or cols[0] <= b + 1 or rows[1] >= H - b - 2 or cols[1] >= W - b - 2
+
+
 def _wall_ridge(stat: np.ndarray, comp: np.ndarray, shape: tuple[int, int], b: int) -> bool:
     """Sand piled against a wall (avalanche run-out) is cut by the border strip: a candidate that
-    touches the strip and is elongated along it is a ridge, not an obstacle."""
+    touches the strip and is elongated along it is a ridge, not an obstacle. ``comp`` is the
+    component's mask within its box ``stat``."""
     x, y, w, h = (int(v) for v in stat[:4])
-    H, W = shape
-    touches = x <= b + 1 or y <= b + 1 or x + w >= W - b - 1 or y + h >= H - b - 1
-    if not touches:
+    if not _touches_strip((y, y + h - 1), (x, x + w - 1), shape, b):
         return False
     (_, _), (rw, rh), _ = cv2.minAreaRect(cv2.findNonZero(comp.astype(np.uint8)))
     return max(rw, rh) > 1.6 * max(min(rw, rh), 1.0)
-
-
-def _touches_strip(mask: np.ndarray, b: int) -> bool:
-    ys, xs = np.nonzero(mask)
-    H, W = mask.shape
-    return bool(ys.min() <= b + 1 or xs.min() <= b + 1 or ys.max() >= H - b - 2 or xs.max() >= W - b - 2)
 
 
 def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: VisionConfig) -> list[tuple[float, float]]:
@@ -214,8 +214,7 @@ def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: Visi
     cand[:, :b] = cand[:, -b:] = False
     if not cand.any():
         return []
-    cand_u8 = cand.astype(np.uint8)
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(cand_u8, connectivity=8)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=8)
     # Sand never rests steeper than its angle of maximum stability; obstacle flanks do.
     sm = cv2.GaussianBlur(rel.astype(np.float32), (0, 0), 1.5)
     gx = cv2.Sobel(sm, cv2.CV_32F, 1, 0, ksize=3) / (8 * mmpx)
@@ -223,10 +222,11 @@ def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: Visi
     grad = np.hypot(gx, gy)
     keep = np.zeros(n, bool)
     ridge = np.zeros(n, bool)  # sand piled along a wall, maybe with an obstacle beside it
-    for i in range(1, n):
-        if stats[i, cv2.CC_STAT_AREA] * mmpx**2 >= cfg.obstacle_min_area_mm2:
-            keep[i] = rel[lab == i].max() >= cfg.obstacle_peak_mm
-            ridge[i] = keep[i] and _wall_ridge(stats[i], lab == i, rel.shape, b)
+    for i in 1 + np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] * mmpx**2 >= cfg.obstacle_min_area_mm2):
+        x, y, w, h = stats[i, :4]
+        comp = lab[y:y + h, x:x + w] == i
+        keep[i] = rel[y:y + h, x:x + w][comp].max() >= cfg.obstacle_peak_mm
+        ridge[i] = keep[i] and _wall_ridge(stats[i], comp, rel.shape, b)
     mask = keep[lab]
     if not mask.any():
         return []
@@ -240,27 +240,36 @@ def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: Visi
     markers = markers.astype(np.int32)
     markers[~mask] = n_m  # background marker
     markers = cv2.watershed(ws_in, markers)
+    H, W = rel.shape
     found = []
-    for m in range(1, n_m):
-        seg = (markers == m) & mask
-        peak = float(rel[seg].max()) if seg.any() else 0.0
+    for m, box in enumerate(ndimage.find_objects(np.where((markers > 0) & (markers < n_m), markers, 0), n_m - 1), 1):
+        if box is None:
+            continue
+        # the segment's box, 2 px wider for the flank's 5 x 5 dilation
+        r0, r1 = max(box[0].start - 2, 0), min(box[0].stop + 2, H)
+        c0, c1 = max(box[1].start - 2, 0), min(box[1].stop + 2, W)
+        rel_b, lab_b = rel[r0:r1, c0:c1], lab[r0:r1, c0:c1]
+        seg = (markers[r0:r1, c0:c1] == m) & mask[r0:r1, c0:c1]
+        if not seg.any():
+            continue
+        peak = float(rel_b[seg].max())
         # the core above half the peak: the obstacle without the sand mound it may sit in
-        core = seg & (rel >= 0.5 * peak)
+        core = seg & (rel_b >= 0.5 * peak)
         area = core.sum() * mmpx**2
         if area < cfg.obstacle_min_area_mm2 * 0.5:
             continue
+        ys, xs = np.nonzero(core)
         # of a wall ridge, only the segments whose core stands clear of the wall strip are read
-        on_ridge = bool(ridge[lab[seg]].any())
-        if on_ridge and _touches_strip(core, b):
+        on_ridge = bool(ridge[lab_b[seg]].any())
+        if on_ridge and _touches_strip((r0 + ys.min(), r0 + ys.max()), (c0 + xs.min(), c0 + xs.max()), (H, W), b):
             continue
         # taller than any obstacle: a body part outside the body mask; no steep flank: sand
-        flank = grad[cv2.dilate(core.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0]
+        flank = grad[r0:r1, c0:c1][cv2.dilate(core.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0]
         if peak > cfg.obstacle_max_mm or (flank >= cfg.flank_slope).mean() < cfg.flank_fraction \
                 or np.percentile(flank, 90) < (cfg.flank_slope if on_ridge else cfg.flank_p90_slope):
             continue
-        ys, xs = np.nonzero(core)
-        w = rel[ys, xs].astype(np.float64)
-        x_mm, y_mm = grid.to_mm(np.average(xs, weights=w), np.average(ys, weights=w))
+        w = rel_b[ys, xs].astype(np.float64)
+        x_mm, y_mm = grid.to_mm(c0 + np.average(xs, weights=w), r0 + np.average(ys, weights=w))
         found.append((float(area), float(x_mm), float(y_mm)))
     found.sort(reverse=True)
     return [(x, y) for _, x, y in found[: cfg.max_obstacles]]
