@@ -1,9 +1,10 @@
 """Conversion speed side by side with plain PNG decoding of the same frames, and the HDF5 storage.
 
-    .venv/bin/python benchmarks/bench_convert.py --raw raw --res 400 --pairs consecutive [--workers 2] [--trials 6]
+    .venv/bin/python benchmarks/bench_convert.py --raw raw --res 400 --pairs consecutive [--workers 2] [--trials 6] [--repeats 3]
 
 Decode alone = read + cv2.imdecode of every frame the conversion reads, in the same number of
-processes, timed just before the conversion. Storage: the converted file (int16 heights at
+processes. The frames are read once first (page cache warm), then decode and conversion are timed
+alternately ``--repeats`` times; the figures are medians, the ratio the median of the per-repeat ratios. Storage: the converted file (int16 heights at
 0.1 mm) beside the same heights written as float32, both with the chosen compression, with the
 time to load one frame's heights from each.
 """
@@ -54,6 +55,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--compression", default="lzf")
     ap.add_argument("--trials", type=int, default=6, help="first N trials of the dataset (0: all)")
+    ap.add_argument("--repeats", type=int, default=3, help="decode / convert timings, alternated; medians reported")
     a = ap.parse_args()
     cv2.setNumThreads(1)
     paths = [p for _, p in trial_paths(Path(a.raw), a.dataset)]
@@ -66,14 +68,24 @@ def main() -> None:
         for p in paths:
             os.symlink(p.resolve(), raw / a.dataset / p.name)
         (raw / "manifest.json").write_text(json.dumps({"protocols": {a.dataset: [p.name for p in paths]}}))
-        with mp.get_context("fork").Pool(a.workers) as pool:
-            pool.map(abs, range(a.workers))  # warm
-            t0 = time.perf_counter()
-            n = sum(pool.map(_decode_trial, [(p, a.pairs) for p in paths], chunksize=1))
-            t_dec = time.perf_counter() - t0
+        for p in paths:  # page cache warm for both timings
+            for f in p.rglob("*"):
+                if f.is_file():
+                    f.read_bytes()
         cfg = ConvertConfig(resolution=a.res, workers=a.workers, compression=comp, pairs=a.pairs)
         out = Path(d) / "converted.h5"
-        r = convert_dataset(raw, out, a.dataset, cfg)
+        t_decs, t_convs = [], []
+        for _ in range(a.repeats):
+            with mp.get_context("fork").Pool(a.workers) as pool:
+                pool.map(abs, range(a.workers))  # workers started
+                t0 = time.perf_counter()
+                n = sum(pool.map(_decode_trial, [(p, a.pairs) for p in paths], chunksize=1))
+                t_decs.append(time.perf_counter() - t0)
+            out.unlink(missing_ok=True)
+            r = convert_dataset(raw, out, a.dataset, cfg)
+            t_convs.append(r.seconds)
+        t_dec, t_conv = float(np.median(t_decs)), float(np.median(t_convs))
+        ratio = float(np.median(np.asarray(t_convs) / np.asarray(t_decs)))
         # the same heights as float32, for the storage comparison
         f32 = Path(d) / "float32.h5"
         with h5py.File(out, "r") as f, h5py.File(f32, "w") as g:
@@ -89,11 +101,13 @@ def main() -> None:
         with h5py.File(out, "r") as f:
             heights_i16 = f["frames/height"].id.get_storage_size()
         size_f32 = f32.stat().st_size
-    fps = r.n_frames / r.seconds
-    print(f"{a.dataset}, {len(paths)} trials, {a.res} px, pairs {a.pairs}, {a.workers} processes, compression {a.compression}")
+    fps = r.n_frames / t_conv
+    print(f"{a.dataset}, {len(paths)} trials, {a.res} px, pairs {a.pairs}, {a.workers} processes, "
+          f"compression {a.compression}, median of {a.repeats}")
     print(f"PNG decode alone: {n} frames in {t_dec:.2f} s = {n / t_dec:.1f} frames/s")
-    print(f"convert:          {r.n_frames} frames in {r.seconds:.2f} s = {fps:.1f} frames/s; "
-          f"convert/decode time {r.seconds / t_dec:.2f}x (goal <= 2x)")
+    print(f"convert:          {r.n_frames} frames in {t_conv:.2f} s = {fps:.1f} frames/s; "
+          f"convert/decode time {ratio:.2f}x (goal <= 2x; per repeat "
+          + ", ".join(f"{c / d:.2f}" for c, d in zip(t_convs, t_decs)) + ")")
     print("  per frame, summed over processes: " + ", ".join(f"{k} {1e3 * v / r.n_frames:.1f} ms" for k, v in r.timing.items()))
     print(f"storage: file {size_i16 / 1e6:.1f} MB = {size_i16 / r.n_frames / 1e3:.1f} kB/frame "
           f"(heights int16 {heights_i16 / 1e6:.1f} MB vs float32 {size_f32 / 1e6:.1f} MB, {size_f32 / max(heights_i16, 1):.2f}x); "

@@ -19,6 +19,7 @@ from .track import FLAG_NAMES, UNRESOLVED
 MATCH_MM = 40.0  # a detection further than this from every true centre is a false detection
 TOUCH_MM = 6.0  # surface gap under which two obstacles count as touching
 NEAR_BODY_MM = 60.0  # true centre within this of the robot / manipulator legs counts as "next to it"
+COVERED_MM = 10.0  # seen surface this far above an obstacle's true top: something lies on it
 
 
 def _hard_flags(gt: dict, body_pts: list[tuple[float, float]]) -> tuple[list[bool], list[bool]]:
@@ -50,14 +51,20 @@ MISS_REASONS = ("occluded", "below_threshold", "touching", "next_to_body", "othe
 
 
 def _miss_reason(j: int, xy: tuple[float, float], state: SceneState, hard: dict[str, list[bool]],
-                 mmpx: float, tank_y: float, peak_mm: float) -> str:
-    """Why true obstacle ``j`` was not detected: under the body's pixels, too low above the local
-    sand to pass the detector's peak threshold, touching another obstacle, next to a body, or none of these."""
+                 mmpx: float, tank_y: float, peak_mm: float, top_mm: float | None = None) -> str:
+    """Why true obstacle ``j`` was not detected: occluded (under the body's pixels, or next to a
+    body with the surface seen over its centre more than ``COVERED_MM`` above its true top
+    ``top_mm``: a leg resting on it), too low above the local sand to pass the detector's peak
+    threshold, touching another obstacle, next to a body, or none of these."""
     c, r = int(xy[0] / mmpx), int((tank_y - xy[1]) / mmpx)
     pad = max(int(round(10.0 / mmpx)), 1)
     if state.body_mask is not None:
         win = state.body_mask[max(r - pad, 0):r + pad + 1, max(c - pad, 0):c + pad + 1]
         if win.any():
+            return "occluded"
+    if top_mm is not None and hard["near_body"][j] and state.rel is not None and state.sand_level is not None:
+        seen = (state.rel + state.sand_level)[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2]
+        if seen.size and float(np.median(seen)) > top_mm + COVERED_MM:
             return "occluded"
     if state.rel is not None:
         win = state.rel[max(r - pad, 0):r + pad + 1, max(c - pad, 0):c + pad + 1]
@@ -109,7 +116,9 @@ class PoseErrors:
         mmpx = tank_mm[0] / width if width else 1.0
         for j, xy in enumerate(true):
             if j not in hit:
-                self.missed[_miss_reason(j, xy, state, hard, mmpx, tank_mm[1], peak_mm)] += 1
+                o = obs[keep[j]]  # a hemisphere's top; a rock's (height ratio < 1) lies below it
+                top = o["z_base"] + o["radius"] if "z_base" in o and "radius" in o else None
+                self.missed[_miss_reason(j, xy, state, hard, mmpx, tank_mm[1], peak_mm, top)] += 1
         self.false += len(state.obstacles) - len(m)
         self.count_exact += int(len(state.obstacles) == len(true))
         if gt.get("robot") is not None and not gt.get("flipped", False):

@@ -42,11 +42,12 @@ class VisionConfig:
     head_offset_mm: float = 33.0  # electronics block: centre ahead of the body centre, half sizes
     head_half_length_mm: float = 15.0
     head_half_width_mm: float = 25.0
-    robot_pad_mm: float = 22.0
-    # Obstacles are sought no nearer a body's top than robot_pad_mm, where the legs throw their
-    # sand (behind and beside them, as they turn backward); ahead of the robot's centre, where it
-    # meets obstacles, no nearer than obstacle_front_pad_mm.
+    robot_pad_mm: float = 22.0  # legs: body pixels within this of the chassis top
+    # Around a robot, obstacles are sought no nearer a body's top than obstacle_rear_pad_mm behind
+    # its centre, where the legs throw their sand as they turn backward (measured: the spoil lies
+    # 20-30 mm outside the hind legs), and obstacle_front_pad_mm ahead, where it meets obstacles.
     obstacle_front_pad_mm: float = 6.0  # the interpolated rim (body_rim_mm) and a pixel
+    obstacle_rear_pad_mm: float = 30.0
     leg_reject_mm: float = 21.0  # opening that strips legs from the chassis before fitting it
     max_obstacles: int = 5
     flank_slope: float = 0.9  # tan 42 deg: steeper than sand can rest
@@ -112,7 +113,7 @@ def detect(height: np.ndarray, grid: TankGrid, cfg: VisionConfig = VisionConfig(
     state = SceneState(sand_level=base, rel=rel)
     body_mask = np.zeros(height.shape, bool)
     robot_mask = np.zeros(height.shape, bool)
-    keep_out = body_mask  # no obstacle is sought within obstacle_pad_mm of a body's top
+    keep_out = body_mask  # within robot_pad_mm of a body top (the bar); around a robot: _obstacle_keep_out
     if seeds.any():
         pad = int(round(cfg.robot_pad_mm / mmpx))
         kpad = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * pad + 1, 2 * pad + 1))
@@ -134,24 +135,24 @@ def detect(height: np.ndarray, grid: TankGrid, cfg: VisionConfig = VisionConfig(
             x, y, cands = _robot_pose(chassis, height, grid, cfg)
             state.robot = (x, y, cands[0][0])
             state.robot_headings = cands
-            if cfg.obstacle_front_pad_mm < cfg.robot_pad_mm:
-                keep_out = _front_relaxed(seeds, body_zone, state.robot, grid, cfg)
+            keep_out = _obstacle_keep_out(seeds, state.robot, grid, cfg)
     state.robot_mask = robot_mask
     state.body_mask = body_mask
     state.obstacles = _obstacles(rel, keep_out | body_mask, grid, cfg)
     return state
 
 
-def _front_relaxed(seeds: np.ndarray, body_zone: np.ndarray, robot: tuple[float, float, float], grid: TankGrid,
-                   cfg: VisionConfig) -> np.ndarray:
-    """The obstacle keep-out zone: ``body_zone``, narrowed to ``obstacle_front_pad_mm`` ahead of
-    the robot's centre."""
-    r = int(round(cfg.obstacle_front_pad_mm / grid.mm_per_px))
-    near = cv2.dilate(seeds, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))) > 0 \
-        if r > 0 else seeds > 0
+def _obstacle_keep_out(seeds: np.ndarray, robot: tuple[float, float, float], grid: TankGrid,
+                       cfg: VisionConfig) -> np.ndarray:
+    """Where no obstacle is sought around a robot: within ``obstacle_front_pad_mm`` of a body's
+    top ahead of the robot's centre, within ``obstacle_rear_pad_mm`` behind it."""
+    def near(pad_mm: float) -> np.ndarray:
+        r = int(round(pad_mm / grid.mm_per_px))
+        return cv2.dilate(seeds, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))) > 0 \
+            if r > 0 else seeds > 0
     X, Y = grid.xy_mm()
     ahead = (X - robot[0]) * math.cos(robot[2]) + (Y - robot[1]) * math.sin(robot[2]) > 0.0
-    return np.where(ahead, near, body_zone)
+    return np.where(ahead, near(cfg.obstacle_front_pad_mm), near(cfg.obstacle_rear_pad_mm))
 
 
 def _robot_pose(chassis: np.ndarray, height: np.ndarray, grid: TankGrid, cfg: VisionConfig):
