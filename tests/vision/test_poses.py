@@ -89,3 +89,43 @@ def test_an_obstacle_against_the_robots_front_is_read():
     assert len(found) == 1 and math.dist(found[0], (ob["x"], ob["y"])) < 6.0
     wide = dataclasses.replace(VisionConfig(), obstacle_front_pad_mm=VisionConfig().robot_pad_mm)
     assert not any(math.dist(f, (ob["x"], ob["y"])) < 6.0 for f in detect(h, g, wide).obstacles)
+
+
+def test_keep_out_is_wide_behind_the_robot_and_narrow_ahead():
+    """Behind the robot's centre the legs' thrown sand lands 20-30 mm outside the hind legs, so no
+    obstacle is sought there; ahead of it obstacles resting 10 mm from the front face are."""
+    from diffusivegrain.vision.poses import VisionConfig, _obstacle_keep_out
+
+    g, cfg = TankGrid(200), VisionConfig()
+    X, Y = g.xy_mm()
+    robot = (300.0, 300.0, math.pi / 2)  # facing up-slope: +y ahead
+    seeds = ((np.abs(X - 300.0) <= 75.0) & (np.abs(Y - 300.0) <= 75.0)).astype(np.uint8)  # 15 x 15 cm body
+    zone = _obstacle_keep_out(seeds, robot, g, cfg)
+
+    def at(x, y):
+        c, r = g.to_px(x, y)
+        return bool(zone[int(round(float(r))), int(round(float(c)))])
+
+    assert at(300.0 + 75.0 + 25.0, 300.0 - 60.0) and at(300.0 - 75.0 - 25.0, 300.0 - 60.0)  # beside the hind legs
+    assert not at(300.0 - 67.5, 300.0 + 75.0 + 10.0)  # ahead of the left front leg
+    assert not at(300.0 + 75.0 + 25.0, 300.0 + 60.0)  # beside the front legs
+
+
+def test_a_missed_obstacle_under_a_leg_counts_as_occluded():
+    """An obstacle sunk in a leg's pit with the leg resting on it cannot be seen: the surface over
+    its centre stands above its top. The same miss with bare sand over it is 'next to the body'."""
+    from diffusivegrain.vision.poses import SceneState
+
+    g = TankGrid(200)
+    robot = [300.0, 300.0, math.pi / 2]
+    ob = {"x": 232.5, "y": 400.0, "radius": 25.0, "z_base": -10.0}  # 40 mm ahead of the left front hub, top at 15 mm
+    gt = {"obstacles": [ob], "robot": robot}
+    c, r = (int(round(float(v))) for v in g.to_px(ob["x"], ob["y"]))
+    for seen_mm, reason in ((40.0, "occluded"), (20.0, "next_to_body")):
+        rel = np.zeros(g.shape, np.float32)
+        rel[r - 3:r + 4, c - 3:c + 4] = seen_mm
+        state = SceneState(obstacles=[], rel=rel, sand_level=np.zeros(g.shape, np.float32),
+                           body_mask=np.zeros(g.shape, bool))
+        pe = PoseErrors()
+        pe.add(state, gt)
+        assert pe.missed[reason] == 1 and sum(pe.missed.values()) == 1, (seen_mm, pe.missed)

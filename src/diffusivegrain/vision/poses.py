@@ -206,9 +206,11 @@ def _wall_ridge(stat: np.ndarray, comp: np.ndarray, shape: tuple[int, int], b: i
 
 def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: VisionConfig) -> list[tuple[float, float]]:
     mmpx = grid.mm_per_px
-    # the interpolated rim around a body is not an obstacle
+    # the interpolated rim around a body is not an obstacle, nor is anything taller than any
+    # obstacle (a leg outside the body mask), so an obstacle against a leg keeps its own peak
     r = max(int(round(cfg.body_rim_mm / mmpx)), 1)
-    near_body = cv2.dilate(body_mask.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))) > 0
+    body = body_mask | (rel > cfg.obstacle_max_mm)
+    near_body = cv2.dilate(body.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))) > 0
     cand = (rel >= cfg.obstacle_min_mm) & ~near_body
     b = int(round(cfg.border_mm / mmpx))
     cand[:b] = cand[-b:] = False
