@@ -129,3 +129,27 @@ def test_a_missed_obstacle_under_a_leg_counts_as_occluded():
         pe = PoseErrors()
         pe.add(state, gt)
         assert pe.missed[reason] == 1 and sum(pe.missed.values()) == 1, (seen_mm, pe.missed)
+
+
+def test_sand_joined_to_the_chassis_at_a_wall_does_not_move_the_robot():
+    """A robot pushed against the bottom wall with sand piled above the seed height beside it:
+    the pile joins the chassis' seed pixels. Only the chassis above its top plateau is fitted."""
+    import dataclasses
+
+    from diffusivegrain.geometry import wrap_angle
+    from diffusivegrain.vision.poses import VisionConfig
+
+    g, cfg = TankGrid(200), VisionConfig()
+    X, Y = g.xy_mm()
+    x0, y0, phi = 360.0, 130.0, math.radians(105.0)
+    c, s = math.cos(phi), math.sin(phi)
+    along, across = (X - x0) * c + (Y - y0) * s, -(X - x0) * s + (Y - y0) * c
+    h = np.zeros(g.shape, np.float32)
+    h[(np.abs(along) <= 75.0) & (np.abs(across) <= 75.0)] = 78.0  # chassis top
+    h[(np.abs(along - 33.0) <= 15.0) & (np.abs(across) <= 25.0)] = 108.0  # electronics block, ahead
+    pile = (Y < 100.0) & (np.abs(X - 330.0) < 120.0) & (h == 0)  # sand against the wall and the robot's rear
+    h[pile] = 60.0 + 10.0 * (100.0 - Y[pile]) / 100.0
+    for config, ok in ((cfg, True), (dataclasses.replace(cfg, chassis_joined_frac=1.0), False)):
+        x, y, p = detect(h, g, config).robot
+        err_mm, err_deg = math.hypot(x - x0, y - y0), abs(math.degrees(wrap_angle(p - phi)))
+        assert (err_mm < 3.0 and err_deg < 2.0) == ok, (config.chassis_joined_frac, err_mm, err_deg)

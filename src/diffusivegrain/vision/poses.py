@@ -49,6 +49,8 @@ class VisionConfig:
     obstacle_front_pad_mm: float = 6.0  # the interpolated rim (body_rim_mm) and a pixel
     obstacle_rear_pad_mm: float = 30.0
     leg_reject_mm: float = 21.0  # opening that strips legs from the chassis before fitting it
+    chassis_top_tol_mm: float = 10.0  # sand joined to the chassis: lower than this under its top plateau
+    chassis_joined_frac: float = 0.1
     max_obstacles: int = 5
     flank_slope: float = 0.9  # tan 42 deg: steeper than sand can rest
     flank_fraction: float = 0.08
@@ -132,7 +134,7 @@ def detect(height: np.ndarray, grid: TankGrid, cfg: VisionConfig = VisionConfig(
             chassis = lab == best[1]
             grow = cv2.dilate(chassis.astype(np.uint8), kpad) > 0
             robot_mask = grow & body_mask
-            x, y, cands = _robot_pose(chassis, height, grid, cfg)
+            x, y, cands = _robot_pose(_above_top_plateau(chassis, height, cfg), height, grid, cfg)
             state.robot = (x, y, cands[0][0])
             state.robot_headings = cands
             keep_out = _obstacle_keep_out(seeds, state.robot, grid, cfg)
@@ -153,6 +155,18 @@ def _obstacle_keep_out(seeds: np.ndarray, robot: tuple[float, float, float], gri
     X, Y = grid.xy_mm()
     ahead = (X - robot[0]) * math.cos(robot[2]) + (Y - robot[1]) * math.sin(robot[2]) > 0.0
     return np.where(ahead, near(cfg.obstacle_front_pad_mm), near(cfg.obstacle_rear_pad_mm))
+
+
+def _above_top_plateau(chassis: np.ndarray, height: np.ndarray, cfg: VisionConfig) -> np.ndarray:
+    """Sand piled against the robot at a wall can rise above the seed height and join the chassis,
+    shifting its centre and outline. When more than ``chassis_joined_frac`` of the chassis lies
+    over ``chassis_top_tol_mm`` under its top plateau (the most common height, in 2 mm bins),
+    only the pixels above that are kept."""
+    vals = height[chassis]
+    hist, edges = np.histogram(vals, bins=np.arange(cfg.body_seed_mm, max(float(vals.max()), cfg.body_seed_mm) + 4.0, 2.0))
+    plateau = float(edges[int(np.argmax(hist))]) + 1.0
+    trimmed = chassis & (height >= plateau - cfg.chassis_top_tol_mm)
+    return trimmed if trimmed.sum() < (1.0 - cfg.chassis_joined_frac) * chassis.sum() else chassis
 
 
 def _robot_pose(chassis: np.ndarray, height: np.ndarray, grid: TankGrid, cfg: VisionConfig):
