@@ -1,7 +1,7 @@
 """Print the device and a time estimate for the paper size before scripts/paper_gpu.sh runs it.
 
-Capture and convert scale from the paper-size run measured on 2 CPU cores (capture: 405 trials,
-36,915 frames in 602.6 s; convert: about 70 frames/s). Training is timed here: a few steps of the
+Capture and convert scale from the paper-size run measured on 2 CPU cores (capture: 435 trials,
+39,925 frames in 1,024.9 s; convert: the 4,312 frames of the action pairs in 85 s, about 51 frames/s). Training is timed here: a few steps of the
 paper-size f_e and f_r (params.yaml, size paper) on synthetic tensors, on this machine's device.
 """
 from __future__ import annotations
@@ -15,7 +15,7 @@ import torch
 from diffusivegrain.config import load_params
 from diffusivegrain.predictors import EnvPredictor, EnvPredictorConfig, Normalizer, RobotPredictor, RobotPredictorConfig
 
-CAPTURE_S_2CORES, FRAMES, CONVERT_FPS_2CORES = 602.6, 36_915, 70.0
+CAPTURE_S_2CORES, FRAMES, CONVERT_FPS_2CORES = 1024.9, 4_312, 51.0
 TRAIN_SAMPLES = {"env": 24_240 * 0.8, "robot": 8_460 * 0.8}  # paper-size frames (consecutive pairs), 80 % train
 
 
