@@ -280,9 +280,9 @@ def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: Visi
         on_ridge = bool(ridge[lab_b[seg]].any())
         if on_ridge and _touches_strip((r0 + ys.min(), r0 + ys.max()), (c0 + xs.min(), c0 + xs.max()), (H, W), b):
             continue
-        # taller than any obstacle: a body part outside the body mask; no steep flank: sand
+        # no steep flank: sand (pixels taller than any obstacle never reach here: they count as body)
         flank = grad[r0:r1, c0:c1][cv2.dilate(core.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0]
-        if peak > cfg.obstacle_max_mm or (flank >= cfg.flank_slope).mean() < cfg.flank_fraction \
+        if (flank >= cfg.flank_slope).mean() < cfg.flank_fraction \
                 or np.percentile(flank, 90) < (cfg.flank_slope if on_ridge else cfg.flank_p90_slope):
             continue
         w = rel_b[ys, xs].astype(np.float64)
