@@ -11,6 +11,13 @@ projected time on one H100.
 
     python benchmarks/bench_planner.py --model models/worldmodels/diffusivegrain.pt --raw raw --states 20
     python benchmarks/bench_planner.py --untrained --states 2          # timing only: random weights
+    python benchmarks/bench_planner.py --model models/worldmodels/diffusivegrain.pt --closed-loop locomotion \
+        --trials 3 --rollouts benchmarks/out/rollouts        # success of each search on the same trials
+
+``--closed-loop TASK`` runs the policy stage's first ``--trials`` trials of TASK (the same seeds and
+setups as Table 1) on the simulated rig, once with exhaustive search and once per beam width, and
+scores each rollout from its images as the policy stage does. Rollouts are raw trials under
+``--rollouts/<search>/``; a trial already recorded there is reused.
 
 Set OMP_NUM_THREADS=1 on a shared machine; figures are medians.
 """
@@ -105,6 +112,38 @@ def paper_step_flops() -> dict:
             "h100_seconds_at_peak": total / H100_BF16_DENSE_FLOPS, "assumed_utilisation": ASSUMED_UTILISATION}
 
 
+def closed_loop(params: dict, model, model_file: str, task: str, n: int, beam_widths: list[int],
+                rollouts: Path, exhaustive: bool = True) -> dict:
+    """Policy-stage trials of ``task`` with each search: success, MAE and planning seconds per step."""
+    from diffusivegrain.rig.factory import rig_from_params
+    from diffusivegrain.tasks.policy import file_digest, limits_factory, planner_factory
+    from diffusivegrain.tasks.rollouts import run_rollouts
+    from diffusivegrain.tasks.scoring import score_rollout
+    from diffusivegrain.tasks.trials import policy_trials
+
+    p, pl = params["policy"], params["planning"]
+    weights = CostWeights.from_params(pl["costs"])
+    limits = limits_factory(p)
+    trials = policy_trials(task, n, p["seed"], float(p["slope_deg"]), "DiffusiveGRAIN", p, weights,
+                           model_digest=file_digest(model_file))
+    searches = ([("exhaustive", {"mode": "exhaustive"})] if exhaustive else []) + [
+        (f"beam{K}", {"mode": "beam", "beam_width": K}) for K in beam_widths]
+    out = {}
+    with rig_from_params({**params, "rig": {**params["rig"], "type": "sim"}}) as rig:
+        for name, mode in searches:
+            paths = run_rollouts(rig, trials, planner_factory("DiffusiveGRAIN", model, {**pl, **mode}), limits,
+                                 rollouts / name, model.input_spec.grid, desc=f"{task} {name}")
+            recs = [score_rollout(q, weights, limits(pt.task.kind), float(p["line_tolerance_mm"]))
+                    for q, pt in zip(paths, trials)]
+            secs = [s for r in recs for s in r["plan_seconds"]]
+            out[name] = {"trials": [{k: r[k] for k in ("index", "success", "mae_cm", "gt_mae_cm", "steps", "failure",
+                                                       "final_cost")} for r in recs],
+                         "successes": sum(bool(r["success"]) for r in recs), "n": len(recs),
+                         "median_plan_wall_seconds": statistics.median(secs) if secs else None}
+            print(json.dumps({name: out[name]}), flush=True)
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--params", default="params.yaml")
@@ -119,6 +158,10 @@ def main() -> int:
     ap.add_argument("--no-exhaustive", action="store_true")
     ap.add_argument("--paper-flops", action="store_true")
     ap.add_argument("--out", default=None, help="also write the figures here (JSON)")
+    ap.add_argument("--closed-loop", default=None, metavar="TASK",
+                    help="instead: policy trials of TASK (manipulation | locomotion | loco_manipulation)")
+    ap.add_argument("--trials", type=int, default=3, help="with --closed-loop: the first N trials of the task")
+    ap.add_argument("--rollouts", default="benchmarks/out/rollouts", help="with --closed-loop: raw trials go here")
     args = ap.parse_args()
     torch.set_num_threads(1)
     params = load_params(args.params)
@@ -133,6 +176,15 @@ def main() -> int:
         from diffusivegrain.worldmodels import load_world_model
         model = load_world_model(args.model, **opts)
     grid = model.input_spec.grid
+    if args.closed_loop:
+        if args.untrained:
+            raise SystemExit("bench_planner: --closed-loop needs --model (a trained world model)")
+        res = closed_loop(params, model, args.model, args.closed_loop, args.trials, args.beam_widths,
+                          Path(args.rollouts), not args.no_exhaustive)
+        if args.out:
+            Path(args.out).write_text(json.dumps({"closed_loop": args.closed_loop, "sampler": sampler, **res},
+                                                 indent=1, default=float))
+        return 0
     weights = CostWeights.from_params(pl["costs"])
     states = recorded_states(Path(args.raw), args.first + args.states, grid)[args.first:]
     print(f"{len(states)} recorded states from {args.raw}; sampler {sampler}")

@@ -42,9 +42,39 @@ def test_stages_of_one_pipeline_run_share_a_parent(store, monkeypatch):
     assert [st for st, _ in times] == ["capture", "convert"] and all(0 <= t < 60 for _, t in times)
 
 
+def test_a_stage_counts_from_its_process_start_and_has_one_row(store, monkeypatch):
+    """A stage that logs after its work, in several runs (one per batch), is timed from its start."""
+    monkeypatch.setenv(tracking.PIPELINE_RUN_ENV, "run-C")
+    monkeypatch.setattr(tracking, "process_seconds", lambda: 100.0)  # started 100 s before its first run
+    for batch in ("a", "b", "c"):
+        with tracking.stage_run("policy", "smoke", tags={"batch": batch}):
+            pass
+    with tracking.stage_run("report", "smoke"):
+        pass
+    times = tracking.stage_seconds("run-C")
+    assert [st for st, _ in times] == ["policy", "report"]
+    assert 100.0 <= times[0][1] < 160.0
+
+
 def test_pipeline_run_id_is_the_same_in_one_process_tree(monkeypatch):
     monkeypatch.delenv(tracking.PIPELINE_RUN_ENV, raising=False)
     assert tracking.pipeline_run_id() == tracking.pipeline_run_id()
+
+
+def test_stages_under_one_dvc_process_share_its_id(tmp_path, monkeypatch):
+    """Each stage is a child process of ``dvc``; the id names that process and not the wall clock."""
+    import subprocess
+    import sys
+
+    monkeypatch.delenv(tracking.PIPELINE_RUN_ENV, raising=False)
+    stage = "from diffusivegrain.tracking import pipeline_run_id; print(pipeline_run_id())"
+    dvc = tmp_path / "dvc"
+    dvc.write_text(f"import subprocess, sys, time\n"
+                   f"for _ in range(2):\n"
+                   f"    subprocess.run([sys.executable, '-c', {stage!r}], check=True)\n"
+                   f"    time.sleep(1.1)\n")
+    out = subprocess.run([sys.executable, str(dvc)], capture_output=True, text=True, check=True).stdout.split()
+    assert len(out) == 2 and out[0] == out[1] and out[0].startswith("dvc-"), out
 
 
 def test_predictor_logged_as_model_with_signature(store, monkeypatch):

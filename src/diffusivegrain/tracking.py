@@ -40,16 +40,36 @@ def _flatten(d: dict, prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _proc_start(pid: int) -> tuple[int, float] | None:
-    """(parent pid, start time in s since the epoch) of a Linux process, from /proc."""
+def _proc_stat(pid: int) -> tuple[int, int] | None:
+    """(parent pid, start time in clock ticks since boot) of a Linux process, from /proc."""
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
         fields = stat[stat.rindex(")") + 2 :].split()
-        btime = next(int(line.split()[1]) for line in Path("/proc/stat").read_text().splitlines()
-                     if line.startswith("btime "))
-        return int(fields[1]), btime + int(fields[19]) / os.sysconf("SC_CLK_TCK")
-    except (OSError, ValueError, StopIteration):
+        return int(fields[1]), int(fields[19])
+    except (OSError, ValueError, IndexError):
         return None
+
+
+def _boot_id() -> str:
+    try:
+        return Path("/proc/sys/kernel/random/boot_id").read_text().strip()[:8]
+    except OSError:
+        return "noboot"
+
+
+_IMPORTED = time.monotonic()
+
+
+def process_seconds() -> float:
+    """Wall seconds since this process started (on the boot clock; since import where /proc is absent)."""
+    info = _proc_stat(os.getpid())
+    try:
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        info = None
+    if info is None:
+        return time.monotonic() - _IMPORTED
+    return max(0.0, uptime - info[1] / os.sysconf("SC_CLK_TCK"))
 
 
 def _is_dvc(pid: int) -> bool:
@@ -63,21 +83,24 @@ def _is_dvc(pid: int) -> bool:
 def pipeline_run_id() -> str:
     """The id shared by every stage of one pipeline invocation.
 
-    ``$DIFFUSIVEGRAIN_PIPELINE_RUN`` if set; else the ``dvc`` process this stage runs under (its
-    start time and pid, so two ``dvc repro`` calls are two units); else this process alone.
+    ``$DIFFUSIVEGRAIN_PIPELINE_RUN`` if set; else the ``dvc`` process this stage runs under (boot,
+    pid and start tick, so two ``dvc repro`` calls are two units); else this process alone. Start
+    ticks count from boot, so a wall-clock step while the pipeline runs does not split it.
     """
     env = os.environ.get(PIPELINE_RUN_ENV)
     if env:
         return env
+    host, boot = socket.gethostname(), _boot_id()
     pid = os.getpid()
     while pid > 1:
-        info = _proc_start(pid)
+        info = _proc_stat(pid)
         if info is None:
             break
         if _is_dvc(pid):
-            return f"dvc-{time.strftime('%Y%m%dT%H%M%S', time.gmtime(info[1]))}-{socket.gethostname()}-{pid}"
+            return f"dvc-{host}-{boot}-{pid}-{info[1]}"
         pid = info[0]
-    return f"standalone-{time.strftime('%Y%m%dT%H%M%S', time.gmtime())}-{socket.gethostname()}-{os.getpid()}"
+    own = _proc_stat(os.getpid())
+    return f"standalone-{host}-{boot}-{os.getpid()}-{own[1] if own else int(_IMPORTED)}"
 
 
 def _setup() -> Any:
@@ -126,6 +149,7 @@ def stage_run(stage: str, size: str, params: dict | None = None, tags: dict | No
         "size": size,
         "pipeline_run": run_id,
         "kind": "stage",
+        "stage.process_start_ms": str(int(time.time() * 1e3 - process_seconds() * 1e3)),
         "mlflow.parentRunId": parent,
         "dvc.exp_name": os.environ.get("DVC_EXP_NAME", ""),
         **(tags or {}),
@@ -141,15 +165,27 @@ def stage_run(stage: str, size: str, params: dict | None = None, tags: dict | No
 
 def stage_seconds(run_id: str | None = None) -> list[tuple[str, float]]:
     """(stage, wall seconds) of the stages this pipeline run ran, in the order they started (from
-    MLflow; stages DVC skipped as up to date have no run here)."""
+    MLflow; stages DVC skipped as up to date have no run here).
+
+    A stage counts from its process's start (tag ``stage.process_start_ms``) to the end of its last
+    run, so a stage that logs after its work, or logs several runs (one per model or batch), has
+    one row with its whole time."""
     mlflow = _setup()
     client = mlflow.MlflowClient()
     exp = mlflow.get_experiment_by_name(EXPERIMENT)
     runs = client.search_runs([exp.experiment_id],
-                              f"tags.pipeline_run = '{run_id or pipeline_run_id()}' and tags.kind = 'stage'")
-    out = [(r.info.start_time, r.data.tags.get("dvc.stage", "?"), (r.info.end_time - r.info.start_time) / 1e3)
-           for r in runs if r.info.end_time]
-    return [(stage, sec) for _, stage, sec in sorted(out)]
+                              f"tags.pipeline_run = '{run_id or pipeline_run_id()}' and tags.kind = 'stage'",
+                              max_results=5000)
+    span: dict[str, tuple[float, float, float]] = {}  # stage -> (process start, first run start, last end)
+    for r in runs:
+        if not r.info.end_time:
+            continue
+        start = float(r.data.tags.get("stage.process_start_ms", r.info.start_time))
+        stage = r.data.tags.get("dvc.stage", "?")
+        lo, first, hi = span.get(stage, (start, r.info.start_time, r.info.end_time))
+        span[stage] = (min(lo, start), min(first, r.info.start_time), max(hi, r.info.end_time))
+    order = sorted(span.items(), key=lambda kv: kv[1][1])
+    return [(stage, (hi - lo) / 1e3) for stage, (lo, _, hi) in order]
 
 
 def log_predictor(mlflow: Any, predictor: Any, state_mm: Any, action: Any, name: str) -> Any:
