@@ -23,23 +23,27 @@ sizes:
     convert: {resolution: 96}
     train_env:       # chosen by measurement (benchmarks/train_variant.py): x0 prediction + MSE (L1 gave the
                      # per-pixel median, which drops the moved obstacle; epsilon left noise that hid
-                     # 98 % of obstacles), companded changes, cosine LR + weight EMA
+                     # 98 % of obstacles), companded changes, cosine LR + weight EMA. 20 epochs: in a
+                     # 30-epoch run the validation error on moved obstacles was 2.41 cm at epoch 20 and
+                     # 2.39 at 30 (no change 2.83), so the last third bought 1 % for 5 min
       normalizer: {delta_compand_mm: 10.0}
       unet: {base_channels: 8, num_res_blocks: 1}
       diffusion: {prediction_type: sample, loss: mse}
-      train: {epochs: 30, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
+      train: {epochs: 20, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
       eval: {every: 10, n_samples: null}
     train_robot:     # chosen by measurement (benchmarks/train_variant.py): companded changes, cosine LR +
-                     # weight EMA, 50 epochs x 68 batches of 4 (42 robot trials)
+                     # weight EMA, 30 epochs x 68 batches of 4 (42 robot trials). In a 50-epoch run the
+                     # validation position error was 0.152 cm at epoch 30 and 0.150 at 50 (no change 0.665)
       normalizer: {delta_compand_mm: 10.0}
       unet: {base_channels: 8}
-      train: {epochs: 50, batch_size: 4, lr: 1.0e-3, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.99}
+      train: {epochs: 30, batch_size: 4, lr: 1.0e-3, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.99}
       eval: {every: 10, n_samples: null}
-    train_e2e:       # f_e's default recipe, on both datasets
+    train_e2e:       # f_e's default recipe and epochs, on both datasets (each epoch 1.5x f_e's samples;
+                     # a 30-epoch run gave 2.53 cm on moved obstacles at epoch 20 and 2.43 at 30)
       normalizer: {delta_compand_mm: 10.0}
       unet: {base_channels: 8, num_res_blocks: 1}
       diffusion: {prediction_type: sample, loss: mse}
-      train: {epochs: 30, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
+      train: {epochs: 20, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
       eval: {every: 10, n_samples: null}
     train_grain:     # scaled down for the CPU: 36 patches of 16 px at 96 px
       vit: {dim: 128, depth: 4, heads: 4}
