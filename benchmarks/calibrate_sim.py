@@ -139,31 +139,43 @@ def spacing_loss(r: dict) -> float:
             + (r["fore_aft_ratio_2cm"] - TARGETS["fore_aft_ratio_2cm"]) ** 2)
 
 
-def fit_spacing(start: dict, repeats: int, log) -> tuple[dict, dict]:
-    """Grid over the declared grid points, then coordinate refinement inside the bounds."""
-    keys = [p for p in PARAMS if p.grid and not p.key.startswith("sim.robot.")]
+def grid_then_refine(keys: list, start: dict, score, steps: tuple[float, ...], log, describe,
+                     admissible=lambda r: True) -> tuple[dict, dict]:
+    """Every combination of the ``keys``' grid points, then coordinate steps of ``step`` x a quarter
+    of each bound's span, clipped to the bounds. ``score(values) -> (result, loss)``; a result that is
+    not ``admissible`` is never kept. Returns the best values and their result."""
     best, best_r, best_loss = None, None, float("inf")
     for combo in itertools.product(*(p.grid for p in keys)):
         values = {**start, **{p.key: v for p, v in zip(keys, combo)}}
-        r = spacing_ratios(values, repeats)
-        loss = spacing_loss(r)
-        log(f"  grid {combo}: 0 cm {r['fore_aft_ratio_0cm']:.2f}, 2 cm {r['fore_aft_ratio_2cm']:.2f}, "
-            f"lone {r['lone_mm']:.1f} mm, loss {loss:.4f}")
-        if r["lone_mm"] > 1.0 and loss < best_loss:
+        r, loss = score(values)
+        log(f"  grid {combo}: {describe(r)}, loss {loss:.4f}")
+        if admissible(r) and loss < best_loss:
             best, best_r, best_loss = values, r, loss
-    assert best is not None, "no grid point moves the lone reference obstacle"
-    for step in (0.5, 0.25):
+    assert best is not None, "no admissible grid point"
+    for step in steps:
         for p in keys:
             for sign in (-1, 1):
-                span = p.high - p.low
-                v = min(max(best[p.key] + sign * step * span / 4, p.low), p.high)
+                v = min(max(best[p.key] + sign * step * (p.high - p.low) / 4, p.low), p.high)
                 values = {**best, p.key: v}
-                r = spacing_ratios(values, repeats)
-                loss = spacing_loss(r)
-                if r["lone_mm"] > 1.0 and loss < best_loss:
+                r, loss = score(values)
+                if admissible(r) and loss < best_loss:
                     best, best_r, best_loss = values, r, loss
                     log(f"  refine {p.key}={v:.3g}: loss {loss:.4f}")
     return best, best_r
+
+
+def fit_spacing(start: dict, repeats: int, log) -> tuple[dict, dict]:
+    """Grid over the declared grid points, then coordinate refinement inside the bounds; a fit must
+    move the lone reference obstacle."""
+    def score(v: dict):
+        r = spacing_ratios(v, repeats)
+        return r, spacing_loss(r)
+
+    return grid_then_refine([p for p in PARAMS if p.grid and not p.key.startswith("sim.robot.")], start, score,
+                            (0.5, 0.25), log,
+                            lambda r: f"0 cm {r['fore_aft_ratio_0cm']:.2f}, 2 cm {r['fore_aft_ratio_2cm']:.2f}, "
+                                      f"lone {r['lone_mm']:.1f} mm",
+                            admissible=lambda r: r["lone_mm"] > 1.0)
 
 
 def fit_stride(values: dict, trials: int, log) -> tuple[dict, float]:
@@ -189,29 +201,13 @@ def stance_loss(r: dict) -> float:
 
 def fit_stance(values: dict, trials: int, log) -> tuple[dict, dict]:
     """Planted-leg resistance and centre-of-mass height -> FP and LP fore-aft: grid, then refinement."""
-    keys = [p for p in PARAMS if p.key in ("sim.robot.passive_drag_ratio", "sim.robot.com_height_mm")]
-    best, best_r, best_loss = None, None, float("inf")
-
     def score(v: dict):
         r = robot_changes(v, trials, actions=STANCE_ACTIONS)
         return r, stance_loss(r)
 
-    for combo in itertools.product(*(p.grid for p in keys)):
-        v = {**values, **{p.key: x for p, x in zip(keys, combo)}}
-        r, loss = score(v)
-        log(f"  grid {combo}: FP {r['FP']['fore_aft_mm']:.2f} mm, LP {r['LP']['fore_aft_mm']:.2f} mm, loss {loss:.4f}")
-        if loss < best_loss:
-            best, best_r, best_loss = v, r, loss
-    assert best is not None
-    for step in (0.25, 0.1):
-        for p in keys:
-            for sign in (-1, 1):
-                x = min(max(best[p.key] + sign * step * (p.high - p.low) / 4, p.low), p.high)
-                r, loss = score({**best, p.key: x})
-                if loss < best_loss:
-                    best, best_r, best_loss = {**best, p.key: x}, r, loss
-                    log(f"  refine {p.key}={x:.3g}: loss {loss:.4f}")
-    return best, best_r
+    return grid_then_refine([p for p in PARAMS if p.key in ("sim.robot.passive_drag_ratio", "sim.robot.com_height_mm")],
+                            values, score, (0.25, 0.1), log,
+                            lambda r: f"FP {r['FP']['fore_aft_mm']:.2f} mm, LP {r['LP']['fore_aft_mm']:.2f} mm")
 
 
 def terrain_memory(values: dict, histories: int = 5) -> dict:
