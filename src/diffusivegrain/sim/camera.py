@@ -4,6 +4,14 @@ The camera looks along the tank normal from ``height_above_sand_mm``. Each pixel
 intersected with the composite surface (sand, obstacles, robot or manipulator, tank walls). The
 depth carries stereo noise growing with z^2, 1 mm quantisation, invalid (zero) pixels where the
 second imager is occluded (the band beside raised edges) and a few random dropouts.
+
+The intersection is two fixed-point steps (ray at the height last hit), not a first-hit march.
+Where a tall body stands between the camera and the ground the steps can land behind it, so the
+ground a real camera would not see shows through: measured on an 80 mm box 200 mm from the nadir,
+9 % of the pixels differ by > 5 mm from a first-hit march, and after rectification the box covers
+its true footprint (35 extra cells of 1,782 at 3 mm), where the march gives 629 extra cells of
+body height on the far side. Simulated frames are therefore kinder to the vision than a real
+camera at the bodies' far edges.
 """
 from __future__ import annotations
 
