@@ -19,6 +19,7 @@ def store(tmp_path, monkeypatch):
 
 def test_stages_of_one_pipeline_run_share_a_parent(store, monkeypatch):
     monkeypatch.setenv(tracking.PIPELINE_RUN_ENV, "run-A")
+    monkeypatch.setattr(tracking, "process_seconds", lambda: 0.0)  # each stage "starts" at its run
     with tracking.stage_run("capture", "smoke"):
         pass
     with tracking.stage_run("convert", "smoke"):

@@ -57,6 +57,29 @@ def test_end_of_recording_is_a_frame_timeout(db3):
     assert n >= 9  # one frameset may be lost on playback; 10 recorded
 
 
+def test_playback_waits_for_its_reader_from_the_first_frame(db3, monkeypatch):
+    """Real time is off before the stream starts. The process is made to stall for 1 s right after
+    the pipeline starts, as a loaded machine may: a real-time playback would have played all 10
+    frames (30 fps) meanwhile and the reader would find the first ones dropped."""
+    import time
+
+    import pyrealsense2 as rs
+
+    class StallingPipeline(rs.pipeline):
+        def start(self, *args):
+            profile = super().start(*args)
+            time.sleep(1.0)
+            return profile
+
+    monkeypatch.setattr(rs, "pipeline", StallingPipeline)
+    with _cam(db3, warmup_frames=0, frame_timeout_ms=300, **NO_FILTERS) as cam:
+        got = []
+        with pytest.raises(CameraTimeoutError):
+            for _ in range(20):
+                got.append(cam.read().frame_number)
+    assert got == list(range(10))
+
+
 def test_loop_playback_and_aligned_color(db3_color):
     with _cam(db3_color, color=True, loop=True, **NO_FILTERS) as cam:
         for _ in range(8):  # more than recorded: loops

@@ -159,6 +159,11 @@ class RealSenseCamera:
             cfg.enable_stream(rs.stream.color, c.width, c.height, rs.format.rgb8, c.fps)
         pipe = rs.pipeline()
         try:
+            if c.source == "file":
+                # Frames as fast as they are read, set on the resolved device before the stream starts:
+                # set after pipe.start, a playback running in real time meanwhile drops the first frames
+                # when the reader is slow (measured: 0-4 of 10 lost with a 1.5 s pause, none this way).
+                cfg.resolve(rs.pipeline_wrapper(pipe)).get_device().as_playback().set_real_time(False)
             profile = pipe.start(cfg)
         except RuntimeError as e:
             raise self._err(DevicePortError, f"cannot start the depth stream ({e})") from None
