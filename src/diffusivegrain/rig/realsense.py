@@ -169,8 +169,6 @@ class RealSenseCamera:
             raise self._err(DevicePortError, f"cannot start the depth stream ({e})") from None
         try:
             dev = profile.get_device()
-            if c.source == "file":
-                dev.as_playback().set_real_time(False)
             info = lambda k: dev.get_info(k) if dev.supports(k) else ""  # noqa: E731
             dprof = profile.get_stream(rs.stream.depth).as_video_stream_profile()
             intr = dprof.get_intrinsics()
