@@ -1,11 +1,14 @@
 """Seed spread of Table 3: retrain the default-size models with several seeds and report how much
 each method's test-set errors move (outside ``dvc repro``; a few times the training budget).
 
-    OMP_NUM_THREADS=1 nice python benchmarks/seed_spread.py --seeds 0 1 2 --out benchmarks/out/seed_spread
+    nice python benchmarks/seed_spread.py --seeds 0 1 2 --pipeline-seed 0 --out benchmarks/out/seed_spread
 
 Each seed sets ``train.seed`` of every training stage; models go to ``<out>/seed<k>/``, the data are
-the pipeline's (``processed/``). Prints per method the mean, min and max over seeds of the obstacle,
-moved-obstacle and robot MAE (cm), and writes them to ``<out>/seed_spread.json``.
+the pipeline's (``processed/``). ``--pipeline-seed k`` scores the pipeline's own models (those of
+``evaluate_dataset.methods``, trained with ``train.seed: k``) as seed k instead of training it again.
+Prints per method the mean, min and max over seeds of the obstacle, moved-obstacle and robot MAE (cm)
+on the test split, and DiffusiveGRAIN's moved-obstacle MAE over no change's on the validation split;
+writes them to ``<out>/seed_spread.json``.
 """
 from __future__ import annotations
 
@@ -23,6 +26,13 @@ from diffusivegrain.training.stages import run_stage
 from diffusivegrain.worldmodels.build import diffusivegrain_from_checkpoints, e2e_from_checkpoint
 
 KEYS = ("obstacle_cm", "obstacle_moved_cm", "robot_cm")
+
+
+def score(params: dict) -> dict:
+    test, _ = evaluate_split(params, "test")
+    val, _ = evaluate_split(params, "val")
+    ratio = val["diffusivegrain"]["obstacle_moved_cm"] / val["no_change"]["obstacle_moved_cm"]
+    return {"test": test, "val": val, "val_moved_ratio_to_no_change": ratio}
 
 
 def train_seed(params: dict, seed: int, out: Path) -> dict:
@@ -57,25 +67,35 @@ def train_seed(params: dict, seed: int, out: Path) -> dict:
              "grain": out / "train_grain/grain.pt", "diffusivegrain": out / "diffusivegrain.pt",
              "diffusivegrain_no_eaa": out / "diffusivegrain.pt", "no_change": None}
     p["evaluate_dataset"]["methods"] = {k: None if v is None else str(v) for k, v in files.items()}
-    summaries, _ = evaluate_split(p, "test")
-    return summaries
+    return score(p)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--params", default="params.yaml")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--pipeline-seed", type=int, default=None,
+                    help="score the pipeline's models as this seed instead of training it again")
     ap.add_argument("--out", default="benchmarks/out/seed_spread")
     args = ap.parse_args()
     params = load_params(args.params)
     out = Path(args.out)
-    runs = {s: train_seed(params, s, out / f"seed{s}") for s in args.seeds}
+    out.mkdir(parents=True, exist_ok=True)
+    runs = {}
+    for s in args.seeds:
+        runs[s] = score(params) if s == args.pipeline_seed else train_seed(params, s, out / f"seed{s}")
+        (out / f"seed{s}.json").write_text(json.dumps(runs[s], indent=1))
     spread = {}
-    for m in next(iter(runs.values())):
+    for m in runs[args.seeds[0]]["test"]:
         spread[m] = {k: {"mean": float(np.mean(v)), "min": float(np.min(v)), "max": float(np.max(v))}
-                     for k in KEYS for v in [[runs[s][m][k] for s in args.seeds]]}
-        print(f"{m:24s} " + "  ".join(f"{k} {d['mean']:.2f} [{d['min']:.2f}, {d['max']:.2f}]" for k, d in spread[m].items()))
-    (out / "seed_spread.json").write_text(json.dumps({"seeds": args.seeds, "runs": runs, "spread": spread}, indent=1))
+                     for k in KEYS for v in [[runs[s]["test"][m][k] for s in args.seeds]]}
+        print(f"test {m:22s} " + "  ".join(f"{k} {d['mean']:.2f} [{d['min']:.2f}, {d['max']:.2f}]"
+                                           for k, d in spread[m].items()))
+    ratios = [runs[s]["val_moved_ratio_to_no_change"] for s in args.seeds]
+    print("val DiffusiveGRAIN / no change, moved obstacles: " + " ".join(f"{r:.3f}" for r in ratios))
+    (out / "seed_spread.json").write_text(json.dumps({"seeds": args.seeds, "pipeline_seed": args.pipeline_seed,
+                                                      "runs": runs, "spread": spread,
+                                                      "val_moved_ratio_to_no_change": ratios}, indent=1))
 
 
 if __name__ == "__main__":
