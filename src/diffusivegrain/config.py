@@ -381,6 +381,7 @@ class TrainEnvParams(Section):
     normalizer: NormalizerParams = None
     unet: UNetParams = None
     diffusion: DiffusionParams = None
+    window_px: Annotated[int, Field(ge=8)] | None = None
     train: TrainParams = None
     eval: EvalParams = None
 

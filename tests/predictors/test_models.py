@@ -123,3 +123,28 @@ def test_companded_normalizer_is_invertible_and_boosts_small_changes():
     assert Normalizer.from_dict(com.to_dict()) == com and "delta_compand_mm" not in lin.to_dict()
     with pytest.raises(NormalizerError, match="delta_compand_mm"):
         Normalizer((-40.0, 120.0), (-120.0, 120.0), delta_compand_mm=-1.0)
+
+
+def test_env_window_predicts_inside_the_window_around_the_action_and_no_change_outside():
+    from diffusivegrain.predictors import EnvPredictor, EnvPredictorConfig
+    from diffusivegrain.predictors.env_predictor import action_windows
+
+    u = UNetConfig(5, 1, 4, [1, 2], 1, 0.0, 16)
+    m = EnvPredictor(EnvPredictorConfig(u, DiffusionConfig(num_train_timesteps=4, num_inference_steps=4), window_px=16),
+                     Normalizer.from_dict({**NORM, "delta_compand_mm": 10.0}))
+    act = -torch.ones(3, 3, 32, 32)
+    act[0, 0, 2:6, 26:31] = 1.0     # drawn near the top-right corner: the window stops at the walls
+    act[1, 2, 14:18, 10:14] = 0.0   # inside: centred on the drawn pixels
+    assert action_windows(act, 16) == [(0, 16), (8, 4), (8, 8)]   # nothing drawn: the image centre
+    delta = m.predict_delta_normalized(torch.zeros(3, 1, 32, 32), act, seed=[0, 0, 0])
+    assert delta.shape == (3, 1, 32, 32)
+    zero = m.normalizer.delta_to_norm(torch.zeros(()))
+    for i, (r, c) in enumerate([(0, 16), (8, 4), (8, 8)]):
+        inside = torch.zeros(32, 32, dtype=torch.bool)
+        inside[r:r + 16, c:c + 16] = True
+        assert torch.all(delta[i, 0][~inside] == zero)
+        assert torch.any(delta[i, 0][inside] != zero)
+    batch = {"state": torch.zeros(3, 1, 32, 32), "action": act, "target": torch.zeros(3, 1, 32, 32)}
+    assert torch.isfinite(m.compute_loss(batch))
+    with pytest.raises(ValueError, match="window_px"):
+        EnvPredictorConfig(u, window_px=4)

@@ -1,6 +1,11 @@
 """f_e: conditional DDPM predicting the normalised depth change from (I_t, A_t).
 
 U-Net input: cat([x_t (1), I_t (1), A_t (3)]) = 5 channels, output the noise (1 channel).
+
+``window_px``: f_e learns and predicts the change in a square window of that many pixels, centred
+on the action image's drawn pixels (moved inside the image at the walls); outside the window the
+change is zero. A convolutional U-Net does not need the whole tank to predict a change that is
+local, and the window's share of the loss is the part of the image that changes. None: whole image.
 """
 from __future__ import annotations
 
@@ -25,8 +30,11 @@ def paper_env_unet() -> UNetConfig:
 class EnvPredictorConfig:
     unet: UNetConfig = field(default_factory=paper_env_unet)
     diffusion: DiffusionConfig = field(default_factory=DiffusionConfig)
+    window_px: int | None = None
 
     def __post_init__(self) -> None:
+        if self.window_px is not None and int(self.window_px) < 8:
+            raise ValueError(f"EnvPredictorConfig.window_px must be >= 8 or None, got {self.window_px}")
         if isinstance(self.unet, dict):
             self.unet = UNetConfig.from_dict({"in_channels": 5, "out_channels": 1, **self.unet})
         if isinstance(self.diffusion, dict):
@@ -37,7 +45,26 @@ class EnvPredictorConfig:
             raise ValueError("EnvPredictorConfig.unet.time_emb_dim: f_e is a diffusion model and needs one")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"unet": self.unet.to_dict(), "diffusion": self.diffusion.to_dict()}
+        return {"unet": self.unet.to_dict(), "diffusion": self.diffusion.to_dict(), "window_px": self.window_px}
+
+
+def action_windows(action_n: torch.Tensor, size: int) -> list[tuple[int, int]]:
+    """Top-left (row, col) of a ``size``-pixel window per sample, centred on the drawn pixels of the
+    action image (B, 3, H, W) in [-1, 1] (image centre when nothing is drawn), kept inside the image."""
+    B, _, H, W = action_n.shape
+    drawn = (action_n > -1.0).any(dim=1)
+    out = []
+    for i in range(B):
+        rows, cols = torch.nonzero(drawn[i], as_tuple=True)
+        rc, cc = (rows.float().mean().item() + 0.5, cols.float().mean().item() + 0.5) if len(rows) else (H / 2, W / 2)
+        r0 = int(min(max(round(rc - size / 2), 0), H - size))
+        c0 = int(min(max(round(cc - size / 2), 0), W - size))
+        out.append((r0, c0))
+    return out
+
+
+def crop_windows(x: torch.Tensor, corners: Sequence[tuple[int, int]], size: int) -> torch.Tensor:
+    return torch.stack([x[i, :, r:r + size, c:c + size] for i, (r, c) in enumerate(corners)])
 
 
 class EnvPredictor(Predictor):
@@ -51,18 +78,37 @@ class EnvPredictor(Predictor):
     def config_dict(self) -> dict[str, Any]:
         return self.cfg.to_dict()
 
+    def _window(self, action_n: torch.Tensor) -> int | None:
+        w = self.cfg.window_px
+        return None if w is None or w >= min(action_n.shape[-2:]) else int(w)
+
     def compute_loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        cond = torch.cat([batch["state"], batch["action"]], dim=1)
-        return self.diffusion.loss(batch["target"], cond)
+        cond, target = torch.cat([batch["state"], batch["action"]], dim=1), batch["target"]
+        w = self._window(batch["action"])
+        if w is not None:
+            corners = action_windows(batch["action"], w)
+            cond, target = crop_windows(cond, corners, w), crop_windows(target, corners, w)
+        return self.diffusion.loss(target, cond)
 
     @torch.no_grad()
     def sample_delta(self, state_n: torch.Tensor, action_n: torch.Tensor, sampler: str | None = None,
                      num_inference_steps: int | None = None, seed: int | Sequence[int] | None = None,
                      return_intermediates: Sequence[int] = ()) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        """Normalised change (B,1,H,W) plus the sampler's extras (initial noise, intermediates)."""
+        """Normalised change (B,1,H,W) plus the sampler's extras (initial noise, intermediates; with a
+        window these are the window's, not pasted)."""
         self._check(state_n, action_n)
-        return self.diffusion.sample(torch.cat([state_n, action_n], dim=1), sampler, num_inference_steps,
-                                     seed, return_intermediates)
+        cond = torch.cat([state_n, action_n], dim=1)
+        w = self._window(action_n)
+        if w is None:
+            return self.diffusion.sample(cond, sampler, num_inference_steps, seed, return_intermediates)
+        corners = action_windows(action_n, w)
+        win, extras = self.diffusion.sample(crop_windows(cond, corners, w), sampler, num_inference_steps, seed,
+                                            return_intermediates)
+        zero = float(self.normalizer.delta_to_norm(torch.zeros(())))
+        out = torch.full_like(state_n, zero)
+        for i, (r, c) in enumerate(corners):
+            out[i, :, r:r + w, c:c + w] = win[i]
+        return out, extras
 
     def predict_delta_normalized(self, state_n, action_n, sampler=None, num_inference_steps=None, seed=None):
         return self.sample_delta(state_n, action_n, sampler, num_inference_steps, seed)[0]

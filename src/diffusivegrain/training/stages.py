@@ -7,6 +7,7 @@ A params section (``train_env`` / ``train_robot``) looks like::
     unet: {base_channels, channel_mults, num_res_blocks, dropout, time_emb_dim, activation}
     normalizer: {delta_compand_mm}  # optional, overrides/extends the file's ranges
     diffusion: {...}                # train_env only, DiffusionConfig fields
+    window_px: null                 # train_env only: learn the change in a window around the action
     loss: mse                       # train_robot only
     train: {...}                    # TrainConfig fields
     eval: {n_samples, batch_size, n_figures, every, mm_per_px, sampler, num_inference_steps}
@@ -41,7 +42,8 @@ STAGES = {"env": "train_env", "robot": "train_robot"}
 
 def predictor_config(kind: str, section: dict) -> dict:
     if kind == "env":
-        return {"unet": dict(section["unet"]), "diffusion": dict(section.get("diffusion", {}))}
+        return {"unet": dict(section["unet"]), "diffusion": dict(section.get("diffusion", {})),
+                "window_px": section.get("window_px")}
     return {"unet": dict(section["unet"]), "loss": section.get("loss", "mse")}
 
 
