@@ -8,7 +8,9 @@ the pipeline's (``processed/``). ``--pipeline-seed k`` scores the pipeline's own
 ``evaluate_dataset.methods``, trained with ``train.seed: k``) as seed k instead of training it again.
 Prints per method the mean, min and max over seeds of the obstacle, moved-obstacle and robot MAE (cm)
 on the test split, and DiffusiveGRAIN's moved-obstacle MAE over no change's on the validation split;
-writes them to ``<out>/seed_spread.json``.
+writes them to ``<out>/seed_spread.json``. Each seed's scores are kept in ``<out>/seed<k>.json`` as it
+finishes; ``--reuse`` takes a seed's scores from there instead of training it again, so seeds can run
+in separate processes and be gathered afterwards.
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ from diffusivegrain.config import load_params
 from diffusivegrain.evaluation.stage import evaluate_split
 from diffusivegrain.training.pose_stages import stage_main as train_pose_stage
 from diffusivegrain.training.stages import run_stage
+from diffusivegrain.utils.atomic import write_json_atomic
 from diffusivegrain.worldmodels.build import diffusivegrain_from_checkpoints, e2e_from_checkpoint
 
 KEYS = ("obstacle_cm", "obstacle_moved_cm", "robot_cm")
@@ -76,6 +79,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--pipeline-seed", type=int, default=None,
                     help="score the pipeline's models as this seed instead of training it again")
+    ap.add_argument("--reuse", action="store_true", help="take a seed's scores from <out>/seed<k>.json if present")
     ap.add_argument("--out", default="benchmarks/out/seed_spread")
     args = ap.parse_args()
     params = load_params(args.params)
@@ -83,8 +87,12 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     runs = {}
     for s in args.seeds:
+        done = out / f"seed{s}.json"
+        if args.reuse and done.exists():
+            runs[s] = json.loads(done.read_text())
+            continue
         runs[s] = score(params) if s == args.pipeline_seed else train_seed(params, s, out / f"seed{s}")
-        (out / f"seed{s}.json").write_text(json.dumps(runs[s], indent=1))
+        write_json_atomic(done, runs[s])
     spread = {}
     for m in runs[args.seeds[0]]["test"]:
         spread[m] = {k: {"mean": float(np.mean(v)), "min": float(np.min(v)), "max": float(np.max(v))}
@@ -93,9 +101,8 @@ def main() -> None:
                                            for k, d in spread[m].items()))
     ratios = [runs[s]["val_moved_ratio_to_no_change"] for s in args.seeds]
     print("val DiffusiveGRAIN / no change, moved obstacles: " + " ".join(f"{r:.3f}" for r in ratios))
-    (out / "seed_spread.json").write_text(json.dumps({"seeds": args.seeds, "pipeline_seed": args.pipeline_seed,
-                                                      "runs": runs, "spread": spread,
-                                                      "val_moved_ratio_to_no_change": ratios}, indent=1))
+    write_json_atomic(out / "seed_spread.json", {"seeds": args.seeds, "pipeline_seed": args.pipeline_seed, "runs": runs,
+                                                 "spread": spread, "val_moved_ratio_to_no_change": ratios})
 
 
 if __name__ == "__main__":
