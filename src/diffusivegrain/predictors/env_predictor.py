@@ -67,6 +67,14 @@ def crop_windows(x: torch.Tensor, corners: Sequence[tuple[int, int]], size: int)
     return torch.stack([x[i, :, r:r + size, c:c + size] for i, (r, c) in enumerate(corners)])
 
 
+def paste_windows(out: torch.Tensor, windows: torch.Tensor, corners: Sequence[tuple[int, int]]) -> torch.Tensor:
+    """Inverse of ``crop_windows``: write each window back into ``out`` (in place) at its corner."""
+    size = windows.shape[-1]
+    for i, (r, c) in enumerate(corners):
+        out[i, :, r:r + size, c:c + size] = windows[i]
+    return out
+
+
 class EnvPredictor(Predictor):
     kind = "env"
 
@@ -105,10 +113,7 @@ class EnvPredictor(Predictor):
         win, extras = self.diffusion.sample(crop_windows(cond, corners, w), sampler, num_inference_steps, seed,
                                             return_intermediates)
         zero = float(self.normalizer.delta_to_norm(torch.zeros(())))
-        out = torch.full_like(state_n, zero)
-        for i, (r, c) in enumerate(corners):
-            out[i, :, r:r + w, c:c + w] = win[i]
-        return out, extras
+        return paste_windows(torch.full_like(state_n, zero), win, corners), extras
 
     def predict_delta_normalized(self, state_n, action_n, sampler=None, num_inference_steps=None, seed=None):
         return self.sample_delta(state_n, action_n, sampler, num_inference_steps, seed)[0]

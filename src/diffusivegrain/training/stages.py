@@ -7,7 +7,7 @@ A params section (``train_env`` / ``train_robot``) looks like::
     unet: {base_channels, channel_mults, num_res_blocks, dropout, time_emb_dim, activation}
     normalizer: {delta_compand_mm}  # optional, overrides/extends the file's ranges
     diffusion: {...}                # train_env only, DiffusionConfig fields
-    window_px: null                 # train_env only: learn the change in a window around the action
+    window_px: null                 # train_env (and train_e2e): learn the change in a window around the action
     loss: mse                       # train_robot only
     train: {...}                    # TrainConfig fields
     eval: {n_samples, batch_size, n_figures, every, mm_per_px, sampler, num_inference_steps}
