@@ -92,7 +92,7 @@ def test_an_obstacle_against_the_robots_front_is_read():
 
 
 def test_keep_out_is_wide_behind_the_robot_and_narrow_ahead():
-    """Behind the robot's centre the legs' thrown sand lands 20-30 mm outside the hind legs, so no
+    """Behind the robot's centre the legs' thrown sand lands 20-40 mm outside the hind legs, so no
     obstacle is sought there; ahead of it obstacles resting 10 mm from the front face are."""
     from diffusivegrain.vision.poses import VisionConfig, _obstacle_keep_out
 
@@ -107,8 +107,33 @@ def test_keep_out_is_wide_behind_the_robot_and_narrow_ahead():
         return bool(zone[int(round(float(r))), int(round(float(c)))])
 
     assert at(300.0 + 75.0 + 25.0, 300.0 - 60.0) and at(300.0 - 75.0 - 25.0, 300.0 - 60.0)  # beside the hind legs
+    assert at(300.0 + 75.0 + 37.0, 300.0 - 60.0)  # spoil farthest out
     assert not at(300.0 - 67.5, 300.0 + 75.0 + 10.0)  # ahead of the left front leg
     assert not at(300.0 + 75.0 + 25.0, 300.0 + 60.0)  # beside the front legs
+
+
+def test_a_half_buried_obstacle_against_the_front_face_is_read():
+    """An obstacle the robot stalls against sinks in the sand its legs dig: a 21 mm hemisphere
+    showing its top 12 mm, touching the front face. The body's rim strip is one vision pixel and
+    the keep-out may cut part of the cap, so it is still found; with a 5 mm rim, a 450 mm2 minimum
+    area and a 12 mm minimum peak it is not."""
+    import dataclasses
+
+    from diffusivegrain.vision.poses import VisionConfig
+
+    g = TankGrid(200)
+    X, Y = g.xy_mm()
+    h = np.zeros(g.shape, np.float32)
+    h[(np.abs(X - 300.0) <= 75.0) & (np.abs(Y - 300.0) <= 75.0)] = 78.0  # chassis, facing +y
+    h[(np.abs(X - 300.0) <= 25.0) & (np.abs(Y - 333.0) <= 15.0)] = 108.0  # electronics block
+    ox, oy, radius, shown = 260.0, 396.0, 21.0, 12.0
+    r2 = (X - ox) ** 2 + (Y - oy) ** 2
+    cap = np.sqrt(np.clip(radius**2 - r2, 0.0, None)) - (radius - shown)
+    h = np.maximum(h, np.where(r2 < radius**2, cap, 0.0)).astype(np.float32)
+    found = detect(h, g).obstacles
+    assert len(found) == 1 and math.dist(found[0], (ox, oy)) < 3.0, found
+    strict = dataclasses.replace(VisionConfig(), body_rim_mm=5.0, obstacle_min_area_mm2=450.0, obstacle_peak_mm=12.0)
+    assert detect(h, g, strict).obstacles == []
 
 
 def test_a_missed_obstacle_under_a_leg_counts_as_occluded():

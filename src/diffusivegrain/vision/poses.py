@@ -33,9 +33,9 @@ class VisionConfig:
     body_clearance_mm: float = 40.0
     robot_min_width_mm: float = 80.0
     obstacle_min_mm: float = 7.0
-    obstacle_peak_mm: float = 12.0
+    obstacle_peak_mm: float = 11.0  # a hemisphere buried to within 11 mm of its top still shows
     obstacle_max_mm: float = 40.0  # the tallest obstacle (27 mm radius hemisphere) with sand piled on it
-    obstacle_min_area_mm2: float = 450.0
+    obstacle_min_area_mm2: float = 300.0  # an obstacle half cut off by a body's keep-out zone
     obstacle_split_mm: float = 22.0  # minimum distance between two obstacle peaks
     body_min_mm: float = 32.0
     robot_min_mm: float = 60.0
@@ -45,17 +45,17 @@ class VisionConfig:
     robot_pad_mm: float = 22.0  # legs: body pixels within this of the chassis top
     # Around a robot, obstacles are sought no nearer a body's top than obstacle_rear_pad_mm behind
     # its centre, where the legs throw their sand as they turn backward (measured: the spoil lies
-    # 20-30 mm outside the hind legs), and obstacle_front_pad_mm ahead, where it meets obstacles.
+    # 20-40 mm outside the hind legs), and obstacle_front_pad_mm ahead, where it meets obstacles.
     obstacle_front_pad_mm: float = 6.0  # the interpolated rim (body_rim_mm) and a pixel
-    obstacle_rear_pad_mm: float = 30.0
+    obstacle_rear_pad_mm: float = 40.0
     leg_reject_mm: float = 21.0  # opening that strips legs from the chassis before fitting it
     chassis_top_tol_mm: float = 10.0  # sand joined to the chassis: lower than this under its top plateau
     chassis_joined_frac: float = 0.1
     max_obstacles: int = 5
     flank_slope: float = 0.9  # tan 42 deg: steeper than sand can rest
-    flank_fraction: float = 0.08
+    flank_fraction: float = 0.05
     flank_p90_slope: float = 0.7  # tan 35 deg: a segment's steepest tenth must exceed sand at rest
-    body_rim_mm: float = 5.0
+    body_rim_mm: float = 3.0  # one vision pixel: the bilinear remap blends a body's edge with the sand over one
     border_mm: float = 30.0  # strip along the walls hidden by the rim's parallax
 
 
