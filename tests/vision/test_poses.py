@@ -156,6 +156,27 @@ def test_a_missed_obstacle_under_a_leg_counts_as_occluded():
         assert pe.missed[reason] == 1 and sum(pe.missed.values()) == 1, (seen_mm, pe.missed)
 
 
+def test_a_robot_against_a_wall_keeps_its_pose():
+    """Next to a wall the rim hides part of the chassis; a rectangle fitted to the seen part leans
+    towards the wall's axis (10 deg off at a 100 deg heading, 80 mm from the left wall). The
+    chassis' known rectangle placed on what is seen keeps heading and centre."""
+    from diffusivegrain.geometry import wrap_angle
+    from diffusivegrain.rig import TrialSetup
+    from diffusivegrain.sim import SimConfig, SimRig
+
+    rig = SimRig(SimConfig())
+    rig.connect()
+    g4, g = TankGrid(400), TankGrid(200)
+    for x, y, turn in ((89.0, 333.0, 28.0), (85.0, 300.0, 10.0), (90.0, 300.0, -30.0), (300.0, 88.0, 60.0),
+                       (510.0, 300.0, 20.0), (80.0, 300.0, 0.0)):
+        rig.reset(TrialSetup("robot", 20.0, (), turn, (x, y), 3))
+        gx, gy, gphi = rig.ground_truth()["robot"]
+        h = cv2.resize(height_map(rig.observe().depth, rig.calibration(), g4), (200, 200), interpolation=cv2.INTER_AREA)
+        rx, ry, rphi = detect(h, g).robot
+        err_mm, err_deg = math.hypot(rx - gx, ry - gy), abs(math.degrees(wrap_angle(rphi - gphi)))
+        assert err_mm < 4.5 and err_deg < 3.5, ((x, y, turn), err_mm, err_deg)
+
+
 def test_sand_joined_to_the_chassis_at_a_wall_does_not_move_the_robot():
     """A robot pushed against the bottom wall with sand piled above the seed height beside it:
     the pile joins the chassis' seed pixels. Only the chassis above its top plateau is fitted."""
@@ -170,7 +191,7 @@ def test_sand_joined_to_the_chassis_at_a_wall_does_not_move_the_robot():
     c, s = math.cos(phi), math.sin(phi)
     along, across = (X - x0) * c + (Y - y0) * s, -(X - x0) * s + (Y - y0) * c
     h = np.zeros(g.shape, np.float32)
-    h[(np.abs(along) <= 75.0) & (np.abs(across) <= 75.0)] = 78.0  # chassis top
+    h[(np.abs(along) <= cfg.chassis_length_mm / 2) & (np.abs(across) <= cfg.chassis_width_mm / 2)] = 78.0  # chassis top
     h[(np.abs(along - 33.0) <= 15.0) & (np.abs(across) <= 25.0)] = 108.0  # electronics block, ahead
     pile = (Y < 100.0) & (np.abs(X - 330.0) < 120.0) & (h == 0)  # sand against the wall and the robot's rear
     h[pile] = 60.0 + 10.0 * (100.0 - Y[pile]) / 100.0

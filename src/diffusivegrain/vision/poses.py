@@ -43,6 +43,8 @@ class VisionConfig:
     head_half_length_mm: float = 15.0
     head_half_width_mm: float = 25.0
     robot_pad_mm: float = 22.0  # legs: body pixels within this of the chassis top
+    chassis_length_mm: float = 140.0  # the chassis top plate, along the heading and across it: the robot's
+    chassis_width_mm: float = 114.0  # 15 cm leg-to-leg width less two 15 mm legs and their clearance
     # Around a robot, obstacles are sought no nearer a body's top than obstacle_rear_pad_mm behind
     # its centre, where the legs throw their sand as they turn backward (measured: the spoil lies
     # 20-40 mm outside the hind legs), and obstacle_front_pad_mm ahead, where it meets obstacles.
@@ -183,22 +185,68 @@ def _robot_pose(chassis: np.ndarray, height: np.ndarray, grid: TankGrid, cfg: Vi
     (_, _), (_, _), ang = cv2.minAreaRect(max(cnts, key=cv2.contourArea))
     ys, xs = np.nonzero(comp)
     cx, cy = float(xs.mean()), float(ys.mean())
+    strip = int(round(cfg.border_mm / mmpx))  # along the walls the rim's parallax may hide the chassis
+    rows, cols = np.flatnonzero(chassis.any(1)), np.flatnonzero(chassis.any(0))
+    walled = _touches_strip((rows[0], rows[-1]), (cols[0], cols[-1]), comp.shape, strip)
+    if walled:
+        cx, cy, ang = _fit_clipped_chassis(comp, chassis, strip, cfg, mmpx)
     top = float(np.median(height[ys, xs]))
     # pixels of the chassis' bounding box, in mm from its centre (image axes: rows run down-slope)
     r0, r1, c0, c1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
-    dy, dx = np.mgrid[r0:r1, c0:c1].astype(np.float32)
-    dx, dy = (dx - cx) * mmpx, (dy - cy) * mmpx
+    rr, cc = np.mgrid[r0:r1, c0:c1]
+    dx, dy = (cc.astype(np.float32) - cx) * mmpx, (rr.astype(np.float32) - cy) * mmpx
     sub = height[r0:r1, c0:c1]
+    H, W = height.shape
+    # next to a wall the block may sit in the rim's blind strip: a box seen less than half is no evidence
+    seen = (rr >= strip) & (rr < H - strip) & (cc >= strip) & (cc < W - strip) if walled else np.ones(sub.shape, bool)
     cands = []
     for a in np.radians(ang + 90.0 * np.arange(4)):
         along = dx * math.cos(a) + dy * math.sin(a)
         across = -dx * math.sin(a) + dy * math.cos(a)
         box = (np.abs(along - cfg.head_offset_mm) <= cfg.head_half_length_mm) & (np.abs(across) <= cfg.head_half_width_mm)
-        score = float(sub[box].mean()) - top if box.any() else 0.0
+        vis = box & seen
+        score = float(sub[vis].mean()) - top if vis.sum() * 2 >= max(box.sum(), 1) else 0.0
         cands.append((math.atan2(-math.sin(a), math.cos(a)), score))
     cands.sort(key=lambda c: -c[1])
     x_mm, y_mm = grid.to_mm(cx, cy)
     return float(x_mm), float(y_mm), cands
+
+
+def _fit_clipped_chassis(comp: np.ndarray, raised: np.ndarray, strip: int, cfg: VisionConfig,
+                         mmpx: float) -> tuple[float, float, float]:
+    """Centre (px) and axis angle (deg, image axes) of a chassis next to a wall, where the rim may
+    hide part of it. ``comp``: the chassis without its legs; ``raised``: everything at body height.
+
+    The seen part alone biases a bounding-rectangle fit towards the wall's axis, so the chassis'
+    known rectangle is placed where it best explains what is seen: score = chassis pixels inside
+    it minus sand inside it minus chassis pixels outside it, counting nothing in the wall strip or
+    on raised pixels that are not chassis (legs, what the leg opening took off). That is the
+    correlation of (3 chassis - counted) with the rectangle, one filter per angle (3 deg steps,
+    then 1 deg around the best)."""
+    H, W = comp.shape
+    seen = np.zeros((H, W), np.float32)
+    seen[strip:H - strip, strip:W - strip] = 1.0
+    seen[(raised > 0) & (comp == 0)] = 0.0
+    f = 3.0 * comp.astype(np.float32) - seen
+    ys, xs = np.nonzero(comp)
+    m = int(math.ceil(max(cfg.chassis_length_mm, cfg.chassis_width_mm) / mmpx / 2)) + 2
+    r0, r1, c0, c1 = max(ys.min() - m, 0), min(ys.max() + m + 1, H), max(xs.min() - m, 0), min(xs.max() + m + 1, W)
+    f = f[r0:r1, c0:c1]
+    k = 2 * int(math.ceil(math.hypot(cfg.chassis_length_mm, cfg.chassis_width_mm) / mmpx / 2)) + 3
+    half = (cfg.chassis_length_mm / 2 / mmpx, cfg.chassis_width_mm / 2 / mmpx)
+
+    def best_at(deg: float) -> tuple[float, int, int]:
+        a = math.radians(deg)
+        dy, dx = np.mgrid[:k, :k].astype(np.float32) - (k - 1) / 2
+        along, across = dx * math.cos(a) + dy * math.sin(a), -dx * math.sin(a) + dy * math.cos(a)
+        kern = ((np.abs(along) <= half[0]) & (np.abs(across) <= half[1])).astype(np.float32)
+        score = cv2.filter2D(f, -1, kern, borderType=cv2.BORDER_CONSTANT)
+        r, c = np.unravel_index(int(np.argmax(score)), score.shape)
+        return float(score[r, c]), int(r), int(c)
+
+    coarse = max(((best_at(d), d) for d in np.arange(0.0, 180.0, 3.0)), key=lambda t: t[0][0])[1]
+    (_, r, c), deg = max(((best_at(d), d) for d in coarse + np.arange(-2.0, 3.0)), key=lambda t: t[0][0])
+    return float(c0 + c), float(r0 + r), float(deg)
 
 
 def _touches_strip(rows: tuple[int, int], cols: tuple[int, int], shape: tuple[int, int], b: int) -> bool:
