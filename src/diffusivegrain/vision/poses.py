@@ -7,12 +7,16 @@ Heights are split against a local sand level (a grey opening wider than any obst
 - robot: the chassis rises >= ``robot_min_mm`` above the sand; its pixel set is everything raised
   >= ``body_min_mm`` within ``robot_pad_mm`` of the chassis (legs included). Of the chassis
   rectangle's four axis directions, the heading is the one with the raised electronics block ahead
-  (``robot_headings`` keeps all four with their scores, for tracking through a trial).
+  (``robot_headings`` keeps all four with their scores, for tracking through a trial). Next to a
+  wall, where the rim hides part of the chassis, the chassis' known rectangle is fitted to what is
+  seen instead of a bounding rectangle to the seen part.
 - manipulator: the same height classes, when the chassis-level body is a bar rather than a box;
   its pixels are excluded like the robot's.
 - obstacles: raised ``obstacle_min_mm`` .. ``body_min_mm`` with a peak of at least
   ``obstacle_peak_mm`` and flanks steeper than sand can rest (thrown sand piles are not);
-  touching obstacles are split by watershed on the height peaks.
+  touching obstacles are split by watershed on the height peaks. Around a robot none is sought
+  within ``obstacle_rear_pad_mm`` of the body behind its centre (the legs' thrown sand), and within
+  only ``obstacle_front_pad_mm`` ahead of it, where obstacles meet the front legs, often half buried.
 """
 from __future__ import annotations
 
