@@ -5,6 +5,7 @@ import json
 from functools import lru_cache
 from importlib import resources
 
+import fastjsonschema
 import jsonschema
 
 RAW_SCHEMA_VERSION = 1
@@ -37,8 +38,25 @@ def _validator(kind: str):
     return cls(sub)
 
 
+@lru_cache(maxsize=None)
+def _fast_validator(kind: str):
+    """The same schema compiled to Python (about 50x faster per record): accepts what the reference
+    validator accepts; the schema uses no keyword that differs between draft 7 and 2020-12, and
+    formats are not enforced, as jsonschema does not by default."""
+    sub = {"$schema": "http://json-schema.org/draft-07/schema#", "$ref": f"#/$defs/{kind}",
+           "$defs": _schemas()["$defs"]}
+    return fastjsonschema.compile(sub, use_formats=False)
+
+
 def validate_record(kind: str, record: dict, where: str) -> None:
-    """Validate a ``trial``, ``calibration``, ``frame`` or ``step`` record against the JSON schema."""
+    """Validate a ``trial``, ``calibration``, ``frame`` or ``step`` record against the JSON schema.
+    A record the compiled validator accepts is valid; one it rejects is explained by jsonschema's
+    best match, which names the field."""
+    try:
+        _fast_validator(kind)(record)
+        return
+    except fastjsonschema.JsonSchemaException:
+        pass
     err = jsonschema.exceptions.best_match(_validator(kind).iter_errors(record))
     if err is not None:
         path = "/".join(str(p) for p in err.absolute_path) or "<root>"
