@@ -78,6 +78,20 @@ class SceneState:
     robot_headings: list[tuple[float, float]] = field(default_factory=list)  # (phi, block score mm), best first
 
 
+def _dilate_near(mask: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """``cv2.dilate(mask, kernel)`` computed on the box around the set pixels only (the same result;
+    bodies cover a small part of the tank, and large elliptic kernels cost per pixel)."""
+    out = np.zeros_like(mask)
+    rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
+    if rows.size == 0:
+        return out
+    ry, rx = kernel.shape[0] // 2, kernel.shape[1] // 2
+    r0, r1 = max(rows[0] - ry, 0), min(rows[-1] + ry + 1, mask.shape[0])
+    c0, c1 = max(cols[0] - rx, 0), min(cols[-1] + rx + 1, mask.shape[1])
+    out[r0:r1, c0:c1] = cv2.dilate(mask[r0:r1, c0:c1], kernel)
+    return out
+
+
 def _body_seeds(height: np.ndarray, cfg: VisionConfig, mm_per_px: float) -> np.ndarray:
     """Pixels high enough above the groomed plane that only a robot or manipulator reaches them
     (the wall strip is left out: the rim's parallax shows there)."""
@@ -96,7 +110,7 @@ def sand_level(height: np.ndarray, grid: TankGrid, cfg: VisionConfig = VisionCon
     z = height.astype(np.float32)
     if seeds.any():
         r = int(round(cfg.body_clearance_mm / mmpx))
-        hole = cv2.dilate(seeds, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+        hole = _dilate_near(seeds, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
         small = cv2.resize(z, None, fx=0.25, fy=0.25, interpolation=cv2.INTER_AREA)
         hole_s = cv2.resize(hole, (small.shape[1], small.shape[0]), interpolation=cv2.INTER_NEAREST)
         filled = cv2.inpaint(small, hole_s, 3, cv2.INPAINT_TELEA)
@@ -125,7 +139,7 @@ def detect(height: np.ndarray, grid: TankGrid, cfg: VisionConfig = VisionConfig(
     if seeds.any():
         pad = int(round(cfg.robot_pad_mm / mmpx))
         kpad = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * pad + 1, 2 * pad + 1))
-        body_zone = cv2.dilate(seeds, kpad) > 0  # within robot_pad_mm of a body's top: legs
+        body_zone = _dilate_near(seeds, kpad) > 0  # within robot_pad_mm of a body's top: legs
         body_mask = body_zone & (rel >= cfg.body_min_mm)
         keep_out = body_zone
         n, lab, stats, _ = cv2.connectedComponentsWithStats(seeds, connectivity=8)
@@ -138,7 +152,7 @@ def detect(height: np.ndarray, grid: TankGrid, cfg: VisionConfig = VisionConfig(
                 best = (area, i)
         if best is not None:
             chassis = lab == best[1]
-            grow = cv2.dilate(chassis.astype(np.uint8), kpad) > 0
+            grow = _dilate_near(chassis.astype(np.uint8), kpad) > 0
             robot_mask = grow & body_mask
             x, y, cands = _robot_pose(_above_top_plateau(chassis, height, cfg), height, grid, cfg)
             state.robot = (x, y, cands[0][0])
@@ -156,7 +170,7 @@ def _obstacle_keep_out(seeds: np.ndarray, robot: tuple[float, float, float], gri
     top ahead of the robot's centre, within ``obstacle_rear_pad_mm`` behind it."""
     def near(pad_mm: float) -> np.ndarray:
         r = int(round(pad_mm / grid.mm_per_px))
-        return cv2.dilate(seeds, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))) > 0 \
+        return _dilate_near(seeds, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))) > 0 \
             if r > 0 else seeds > 0
     X, Y = grid.xy_mm()
     ahead = (X - robot[0]) * math.cos(robot[2]) + (Y - robot[1]) * math.sin(robot[2]) > 0.0
