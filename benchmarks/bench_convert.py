@@ -14,6 +14,7 @@ import argparse
 import json
 import multiprocessing as mp
 import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -35,6 +36,12 @@ def _decode_trial(job: tuple[Path, str]) -> int:
     for i in used:
         cv2.imdecode(np.frombuffer(t.frame_path(i).read_bytes(), np.uint8), cv2.IMREAD_UNCHANGED)
     return len(used)
+
+
+def _cpu_s() -> float:
+    """CPU seconds of this process and its reaped children (the conversion's pool workers)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def _load_ms(path: Path, dataset: str, reader) -> float:
@@ -74,7 +81,7 @@ def main() -> None:
                     f.read_bytes()
         cfg = ConvertConfig(resolution=a.res, workers=a.workers, compression=comp, pairs=a.pairs)
         out = Path(d) / "converted.h5"
-        t_decs, t_convs = [], []
+        t_decs, t_convs, cpu_convs = [], [], []
         for _ in range(a.repeats):
             with mp.get_context("fork").Pool(a.workers) as pool:
                 pool.map(abs, range(a.workers))  # workers started
@@ -82,8 +89,10 @@ def main() -> None:
                 n = sum(pool.map(_decode_trial, [(p, a.pairs) for p in paths], chunksize=1))
                 t_decs.append(time.perf_counter() - t0)
             out.unlink(missing_ok=True)
+            c0 = _cpu_s()
             r = convert_dataset(raw, out, a.dataset, cfg)
             t_convs.append(r.seconds)
+            cpu_convs.append(_cpu_s() - c0)
         t_dec, t_conv = float(np.median(t_decs)), float(np.median(t_convs))
         ratio = float(np.median(np.asarray(t_convs) / np.asarray(t_decs)))
         # the same heights as float32, for the storage comparison
@@ -108,7 +117,11 @@ def main() -> None:
     print(f"convert:          {r.n_frames} frames in {t_conv:.2f} s = {fps:.1f} frames/s; "
           f"convert/decode time {ratio:.2f}x (goal <= 2x; per repeat "
           + ", ".join(f"{c / d:.2f}" for c, d in zip(t_convs, t_decs)) + ")")
-    print("  per frame, summed over processes: " + ", ".join(f"{k} {1e3 * v / r.n_frames:.1f} ms" for k, v in r.timing.items()))
+    print("  per frame, summed over processes: " + ", ".join(f"{k} {1e3 * v / r.n_frames:.1f} ms" for k, v in r.timing.items())
+          + f"; HDF5 writes in the parent {1e3 * r.write_seconds / r.n_frames:.1f} ms")
+    cpu = float(np.median(cpu_convs))
+    print(f"  CPU {cpu:.2f} s in all (parent + workers) = {1e3 * cpu / r.n_frames:.1f} ms/frame; "
+          f"busy {cpu / (t_conv * a.workers):.0%} of {a.workers} processes' wall time")
     print(f"storage: file {size_i16 / 1e6:.1f} MB = {size_i16 / r.n_frames / 1e3:.1f} kB/frame "
           f"(heights int16 {heights_i16 / 1e6:.1f} MB vs float32 {size_f32 / 1e6:.1f} MB, {size_f32 / max(heights_i16, 1):.2f}x); "
           f"load one frame's heights: int16 {ms_i16:.2f} ms, float32 {ms_f32:.2f} ms")

@@ -258,6 +258,7 @@ class ConvertResult:
     errors: PoseErrors = field(default_factory=PoseErrors)
     seconds: float = 0.0
     timing: dict = field(default_factory=dict)
+    write_seconds: float = 0.0  # the parent's HDF5 appends and close (benchmarks; not in the report)
     heading_flags: dict = field(default_factory=lambda: {k: 0 for k in FLAG_NAMES.values()})  # every frame
 
     def summary(self) -> dict:
@@ -345,11 +346,13 @@ def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: 
             trials.append({"trial_id": r["trial_id"], "protocol": r["protocol"], "split": split, "sha256": r["sha256"]})
             fr, sm = r["frames"], r["samples"]
             nf = len(fr["raw_index"])
+            tw = time.perf_counter()
             first = writer.add_frames({**fr, "trial": np.full(nf, t_index, np.int32)})
             sm = dict(sm)
             sm["state_frame"] = sm["state_frame"] + first
             sm["next_frame"] = sm["next_frame"] + first
             writer.add_samples({**sm, "trial": np.full(len(sm["step"]), t_index, np.int32)})
+            res.write_seconds += time.perf_counter() - tw
             bar.set_postfix(frames=writer.n_frames, refresh=False)
             sample_split += [split] * len(sm["step"])
             res.errors.merge(r["errors"])
@@ -388,7 +391,9 @@ def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: 
         ok = True
     finally:
         if writer is not None:
+            tw = time.perf_counter()
             writer.close(commit=ok)
+            res.write_seconds += time.perf_counter() - tw
         else:  # interrupted before the writer was bound
             temp_path(out_path).unlink(missing_ok=True)
         if own_pool is not None:
