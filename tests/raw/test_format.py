@@ -60,3 +60,39 @@ def test_frame_with_wrong_resolution_is_rejected(tmp_path):
         w.set_calibration(top_down_calibration(width=64, height=48))
         with pytest.raises(RawFormatError, match="64x48"):
             w.add_frame(DepthFrame(np.zeros((10, 10), np.uint16), 0.0, 0), -1, "initial")
+
+
+def test_the_compiled_validator_agrees_with_jsonschema(tmp_path):
+    """Records pass a compiled validator first; it must accept exactly what jsonschema accepts."""
+    import copy
+
+    import fastjsonschema
+
+    from diffusivegrain.raw.format import _fast_validator, _validator
+
+    path = write_trial(tmp_path)
+    records = {"trial": json.loads((path / "trial.json").read_text()),
+               "calibration": json.loads((path / "calibration.json").read_text()),
+               "frame": json.loads((path / "frames.jsonl").read_text().splitlines()[1]),
+               "step": json.loads((path / "steps.jsonl").read_text().splitlines()[0])}
+
+    def fast_ok(kind, rec):
+        try:
+            _fast_validator(kind)(rec)
+            return True
+        except fastjsonschema.JsonSchemaException:
+            return False
+
+    n_bad = 0
+    for kind, rec in records.items():
+        assert fast_ok(kind, rec) and _validator(kind).is_valid(rec), kind
+        for key in rec:
+            for bad in (None, "x", -1, -1.5, [], {}, 10**9):
+                mutated = copy.deepcopy(rec)
+                mutated[key] = bad
+                ref = _validator(kind).is_valid(mutated)
+                assert fast_ok(kind, mutated) == ref, (kind, key, bad)
+                n_bad += not ref
+            missing = {k: v for k, v in rec.items() if k != key}
+            assert fast_ok(kind, missing) == _validator(kind).is_valid(missing), (kind, "without", key)
+    assert n_bad > 100  # the mutations do break records
