@@ -19,17 +19,19 @@ def fill_invalid_farthest(depth: np.ndarray, max_iters: int = 12) -> np.ndarray:
     d = depth.copy()
     kernel = np.ones((5, 5), np.uint8)
     h, w = d.shape
+    holes = d == 0
+    o_r, o_c = 0, 0  # offset of ``holes`` in the image: holes only shrink, so each pass looks inside the last box
     for _ in range(max_iters):
-        holes = d == 0
         rows, cols = np.flatnonzero(holes.any(1)), np.flatnonzero(holes.any(0))
         if rows.size == 0:
             break
-        r0, r1 = max(rows[0] - 2, 0), min(rows[-1] + 3, h)
-        c0, c1 = max(cols[0] - 2, 0), min(cols[-1] + 3, w)
+        r0, r1 = max(o_r + rows[0] - 2, 0), min(o_r + rows[-1] + 3, h)
+        c0, c1 = max(o_c + cols[0] - 2, 0), min(o_c + cols[-1] + 3, w)
         sub = d[r0:r1, c0:c1]
         dil = cv2.dilate(sub, kernel)
-        m = holes[r0:r1, c0:c1]
+        m = sub == 0
         sub[m] = dil[m]
+        holes, o_r, o_c = sub == 0, r0, c0
     return d
 
 
@@ -71,9 +73,18 @@ class _Projector:
     def _terms(self, Z, u0: float, v0: float):
         """ROI pixel (u, v) of every grid point at height Z (array or scalar) and its k."""
         inv = 1.0 / (self.base2 + self.c2 * Z)
-        u = (self.au[0] + self.au[1] * Z) * inv + np.float32(self.cx - u0)
-        v = (self.av[0] + self.av[1] * Z) * inv + np.float32(self.cy - v0)
-        k = (self.ak[0] + self.ak[1] * Z) * inv + self.t22
+        u = self.au[1] * Z
+        u += self.au[0]
+        u *= inv
+        u += np.float32(self.cx - u0)
+        v = self.av[1] * Z
+        v += self.av[0]
+        v *= inv
+        v += np.float32(self.cy - v0)
+        k = self.ak[1] * Z
+        k += self.ak[0]
+        k *= inv
+        k += self.t22
         return u.astype(np.float32, copy=False), v.astype(np.float32, copy=False), k.astype(np.float32, copy=False)
 
     def height(self, depth: np.ndarray, iterations: int) -> np.ndarray:
