@@ -136,6 +136,27 @@ def test_a_half_buried_obstacle_against_the_front_face_is_read():
     assert detect(h, g, strict).obstacles == []
 
 
+def test_a_low_sand_ridge_is_not_a_rock_but_a_low_round_cap_is():
+    """Sand pushed ahead of a leg can stand as high as a half-buried rock. A core both elongated and
+    flat is sand; a round one is a rock at any relief (the shallow cap of a large rock is flat)."""
+    import dataclasses
+
+    from diffusivegrain.vision.poses import VisionConfig
+
+    g = TankGrid(200)
+    X, Y = g.xy_mm()
+
+    def mound(a_mm: float, b_mm: float) -> np.ndarray:  # 12 mm high, flat top, sides steeper than sand rests
+        r = np.sqrt(((X - 300.0) / a_mm) ** 2 + ((Y - 300.0) / b_mm) ** 2)
+        return (12.0 * np.clip((1.15 - r) / 0.3, 0.0, 1.0)).astype(np.float32)
+
+    assert detect(mound(40.0, 20.0), g).obstacles == []  # 80 x 40 mm ridge
+    no_test = dataclasses.replace(VisionConfig(), ridge_relief=0.0)
+    assert len(detect(mound(40.0, 20.0), g, no_test).obstacles) == 1
+    found = detect(mound(20.0, 20.0), g).obstacles  # round, relief 0.6
+    assert len(found) == 1 and math.dist(found[0], (300.0, 300.0)) < 2.0, found
+
+
 def test_a_missed_obstacle_under_a_leg_counts_as_occluded():
     """An obstacle sunk in a leg's pit with the leg resting on it cannot be seen: the surface over
     its centre stands above its top. The same miss with bare sand over it is 'next to the body'."""

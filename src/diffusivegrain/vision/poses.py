@@ -41,6 +41,12 @@ class VisionConfig:
     obstacle_max_mm: float = 40.0  # the tallest obstacle (27 mm radius hemisphere) with sand piled on it
     obstacle_min_area_mm2: float = 300.0  # an obstacle half cut off by a body's keep-out zone
     obstacle_split_mm: float = 22.0  # minimum distance between two obstacle peaks
+    # sand pushed into a ridge ahead of a leg: a core (above half the peak) both elongated (principal
+    # axes ratio above ridge_elongation) and flat (peak under ridge_relief x the core's equivalent
+    # radius). A round cap passes at any relief (a 27 mm hemisphere shown 11 mm: 0.67); a cap half
+    # cut off by a keep-out zone has half the core area, so its relief grows by 1.41 (>= 0.95)
+    ridge_elongation: float = 1.3
+    ridge_relief: float = 0.9
     body_min_mm: float = 32.0
     robot_min_mm: float = 60.0
     head_offset_mm: float = 33.0  # electronics block: centre ahead of the body centre, half sizes
@@ -284,6 +290,14 @@ def _wall_ridge(stat: np.ndarray, comp: np.ndarray, shape: tuple[int, int], b: i
     return max(rw, rh) > 1.6 * max(min(rw, rh), 1.0)
 
 
+def _elongation(xs: np.ndarray, ys: np.ndarray) -> float:
+    """Ratio of the principal axes (standard deviations) of a pixel set."""
+    if xs.size < 3:
+        return 1.0
+    ev = np.linalg.eigvalsh(np.cov(np.vstack([xs, ys]).astype(np.float64)))
+    return float(math.sqrt(ev[1] / max(ev[0], 1e-6)))
+
+
 def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: VisionConfig) -> list[tuple[float, float]]:
     mmpx = grid.mm_per_px
     # the interpolated rim around a body is not an obstacle, nor is anything taller than any
@@ -342,6 +356,8 @@ def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: Visi
         if area < cfg.obstacle_min_area_mm2 * 0.5:
             continue
         ys, xs = np.nonzero(core)
+        if peak < cfg.ridge_relief * math.sqrt(area / math.pi) and _elongation(xs, ys) > cfg.ridge_elongation:
+            continue
         # of a wall ridge, only the segments whose core stands clear of the wall strip are read
         on_ridge = bool(ridge[lab_b[seg]].any())
         if on_ridge and _touches_strip((r0 + ys.min(), r0 + ys.max()), (c0 + xs.min(), c0 + xs.max()), (H, W), b):
