@@ -248,20 +248,20 @@ def _fit_clipped_chassis(comp: np.ndarray, raised: np.ndarray, strip: int, cfg: 
     correlation of (3 chassis - counted) with the rectangle, one filter per angle (3 deg steps,
     then 1 deg around the best)."""
     H, W = comp.shape
-    seen = np.zeros((H, W), np.float32)
-    seen[strip:H - strip, strip:W - strip] = 1.0
-    seen[(raised > 0) & (comp == 0)] = 0.0
-    f = 3.0 * comp.astype(np.float32) - seen
     ys, xs = np.nonzero(comp)
     m = int(math.ceil(max(cfg.chassis_length_mm, cfg.chassis_width_mm) / mmpx / 2)) + 2
     r0, r1, c0, c1 = max(ys.min() - m, 0), min(ys.max() + m + 1, H), max(xs.min() - m, 0), min(xs.max() + m + 1, W)
-    f = f[r0:r1, c0:c1]
+    seen = np.zeros((H, W), np.float32)
+    seen[strip:H - strip, strip:W - strip] = 1.0
+    seen, comp_b, raised_b = seen[r0:r1, c0:c1], comp[r0:r1, c0:c1], raised[r0:r1, c0:c1]
+    seen[(raised_b > 0) & (comp_b == 0)] = 0.0
+    f = 3.0 * comp_b.astype(np.float32) - seen
     k = 2 * int(math.ceil(math.hypot(cfg.chassis_length_mm, cfg.chassis_width_mm) / mmpx / 2)) + 3
     half = (cfg.chassis_length_mm / 2 / mmpx, cfg.chassis_width_mm / 2 / mmpx)
+    dy, dx = np.mgrid[:k, :k].astype(np.float32) - (k - 1) / 2
 
     def best_at(deg: float) -> tuple[float, int, int]:
         a = math.radians(deg)
-        dy, dx = np.mgrid[:k, :k].astype(np.float32) - (k - 1) / 2
         along, across = dx * math.cos(a) + dy * math.sin(a), -dx * math.sin(a) + dy * math.cos(a)
         kern = ((np.abs(along) <= half[0]) & (np.abs(across) <= half[1])).astype(np.float32)
         score = cv2.filter2D(f, -1, kern, borderType=cv2.BORDER_CONSTANT)
