@@ -40,7 +40,7 @@ def _validator(kind: str):
 
 @lru_cache(maxsize=None)
 def _fast_validator(kind: str):
-    """The same schema compiled to Python (about 50x faster per record): accepts what the reference
+    """The same schema compiled to Python (opening a trial about 7x faster): accepts what the reference
     validator accepts; the schema uses no keyword that differs between draft 7 and 2020-12, and
     formats are not enforced, as jsonschema does not by default."""
     sub = {"$schema": "http://json-schema.org/draft-07/schema#", "$ref": f"#/$defs/{kind}",
