@@ -302,6 +302,7 @@ stages:
       - worldmodel
     - params_sizes.yaml:
       - sizes.${size}.evaluate_dataset
+      - sizes.${size}.worldmodel
     outs:
     - reports/${size}/table3.md:
         cache: false
@@ -337,6 +338,8 @@ stages:
       - fig10
       - worldmodel
       - capture.raw_dir
+    - params_sizes.yaml:
+      - sizes.${size}.worldmodel
     outs:
     - reports/${size}/fig10_error_vs_gap.png:
         cache: false
@@ -376,6 +379,7 @@ stages:
       - sizes.${size}.sim
       - sizes.${size}.planning
       - sizes.${size}.policy
+      - sizes.${size}.worldmodel
     outs:
     - rollouts
     - reports/${size}/table1.md:
@@ -435,6 +439,7 @@ stages:
       - sizes.${size}.planning
       - sizes.${size}.policy
       - sizes.${size}.deploy
+      - sizes.${size}.worldmodel
     outs:
     - deploy_runs
   report:

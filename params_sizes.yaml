@@ -14,6 +14,7 @@ sizes:
     train_grain: {}
     train_pose_diffusion: {}
     evaluate_dataset: {}
+    worldmodel: {sampler: ddpm, num_inference_steps: 150}   # the paper's sampler (Table 4)
     planning: {mode: exhaustive, sampler: {sampler: ddpm, num_inference_steps: 150}}   # the paper's planner
     policy: {}
     deploy: {}
@@ -50,6 +51,7 @@ sizes:
       train: {epochs: 40, batch_size: 16, lr: 5.0e-4, ema_decay: 0.99}
     train_pose_diffusion: {}
     evaluate_dataset: {}
+    worldmodel: {}
     planning: {}
     policy:
       trials: {manipulation: 3, locomotion: 3, loco_manipulation: 3}
@@ -84,6 +86,7 @@ sizes:
       mlp: {hidden: 32, layers: 1}
       train: {epochs: 1, max_train_batches: 4, max_val_batches: 2}
     evaluate_dataset: {n_boot: 200, limit: 8}
+    worldmodel: {num_inference_steps: 5}
     planning: {beam_width: 2, sampler: {num_inference_steps: 2}}
     policy:
       trials: {manipulation: 1, locomotion: 1, loco_manipulation: 1}
