@@ -43,3 +43,11 @@ def test_world_model_options_refuse_unknown_keys():
     assert world_model_options({"worldmodel": {"sampler": "ddim", "seed": 0}}, "no_change") == {}
     with pytest.raises(ValueError, match="worldmodel.*'steps'"):
         world_model_options({"worldmodel": {"steps": 3}})
+
+
+def test_the_image_sampler_option_goes_to_image_models_only():
+    """Pose-Diffusion's vector models sample as they were trained and validated; the params'
+    sampler is chosen for the image models (f_e, E2E)."""
+    sec = {"worldmodel": {"sampler": "ddpm", "num_inference_steps": 20, "seed": 3}}
+    assert world_model_options(sec, "diffusivegrain") == {"sampler": "ddpm", "num_inference_steps": 20, "seed": 3}
+    assert world_model_options(sec, "pose_diffusion") == {"seed": 3}

@@ -32,7 +32,9 @@ def bar_stand_in(pose: np.ndarray) -> np.ndarray:
 @register("pose_diffusion")
 class PoseDiffusion(_TwoPartPoseModel):
     uses_images = False
-    option_keys = ("sampler", "num_inference_steps", "seed", "batch_size", "device")
+    # params' worldmodel sampler is the image models'; the vector models sample as they were trained
+    # and validated (their saved scheduler config), unless a caller passes a sampler explicitly
+    option_keys = ("seed", "batch_size", "device")
 
     def __init__(self, robot, obstacles, input_spec, dataset_hashes=None, sampler: str | None = None,
                  num_inference_steps: int | None = None, seed: int = 0, **options: Any):
