@@ -151,7 +151,8 @@ convert:            # raw trials -> processed/*.h5 (docs/hdf5_layout.md)
   delta_range_mm: [-120.0, 120.0]    # [-1, 1] normalisation of changes
   splits: {manipulator: [0.8, 0.1, 0.1], robot: [0.8, 0.1, 0.1], experiment: [0.0, 0.5, 0.5], spacing: [0.0, 0.0, 1.0]}   # experiment: validation | test trials
   split_seed: 0
-  compression: lzf                   # none | lzf | gzipN (measured: benchmarks/bench_convert.py)
+  compression: lzf                   # masks, action images: none | lzf | gzipN (measured: benchmarks/bench_convert.py)
+  height_compression: none           # heights: noisy int16, lzf saves a third at 15x the write and 5x the load cost
   workers: 2
   skip_bad: false                    # true: skip bad trials, list them in the report
 

@@ -5,7 +5,7 @@
 Decode alone = read + cv2.imdecode of every frame the conversion reads, in the same number of
 processes. The frames are read once first (page cache warm), then decode and conversion are timed
 alternately ``--repeats`` times; the figures are medians, the ratio the median of the per-repeat ratios. Storage: the converted file (int16 heights at
-0.1 mm) beside the same heights written as float32, both with the chosen compression, with the
+0.1 mm) beside the same heights written as float32, both with the heights' compression, with the
 time to load one frame's heights from each.
 """
 from __future__ import annotations
@@ -60,7 +60,8 @@ def main() -> None:
     ap.add_argument("--res", type=int, default=400)
     ap.add_argument("--pairs", default="consecutive", choices=("action", "consecutive"))
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--compression", default="lzf")
+    ap.add_argument("--compression", default="lzf", help="masks and action images: none | lzf | gzipN")
+    ap.add_argument("--height-compression", default="none", help="heights: none | lzf | gzipN")
     ap.add_argument("--trials", type=int, default=6, help="first N trials of the dataset (0: all)")
     ap.add_argument("--repeats", type=int, default=3, help="decode / convert timings, alternated; medians reported")
     a = ap.parse_args()
@@ -69,6 +70,7 @@ def main() -> None:
     if a.trials:
         paths = paths[:a.trials]
     comp = None if a.compression == "none" else a.compression
+    hcomp = None if a.height_compression == "none" else a.height_compression
     with tempfile.TemporaryDirectory() as d:
         raw = Path(d) / "raw"
         (raw / a.dataset).mkdir(parents=True)
@@ -79,7 +81,8 @@ def main() -> None:
             for f in p.rglob("*"):
                 if f.is_file():
                     f.read_bytes()
-        cfg = ConvertConfig(resolution=a.res, workers=a.workers, compression=comp, pairs=a.pairs)
+        cfg = ConvertConfig(resolution=a.res, workers=a.workers, compression=comp, height_compression=hcomp,
+                            pairs=a.pairs)
         out = Path(d) / "converted.h5"
         t_decs, t_convs, cpu_convs = [], [], []
         for _ in range(a.repeats):
@@ -99,8 +102,8 @@ def main() -> None:
         f32 = Path(d) / "float32.h5"
         with h5py.File(out, "r") as f, h5py.File(f32, "w") as g:
             h = f["frames/height"]
-            kw = {} if comp is None else {"compression": "lzf", "shuffle": True} if comp == "lzf" else \
-                {"compression": "gzip", "compression_opts": int(comp[4:] or 4), "shuffle": True}
+            kw = {} if hcomp is None else {"compression": "lzf", "shuffle": True} if hcomp == "lzf" else \
+                {"compression": "gzip", "compression_opts": int(hcomp[4:] or 4), "shuffle": True}
             ds = g.create_dataset("height_mm", shape=h.shape, dtype=np.float32, chunks=(1, *h.shape[1:]), **kw)
             for i in range(h.shape[0]):
                 ds[i] = read_heights(f, i)
@@ -112,7 +115,7 @@ def main() -> None:
         size_f32 = f32.stat().st_size
     fps = r.n_frames / t_conv
     print(f"{a.dataset}, {len(paths)} trials, {a.res} px, pairs {a.pairs}, {a.workers} processes, "
-          f"compression {a.compression}, median of {a.repeats}")
+          f"compression {a.compression}, heights {a.height_compression}, median of {a.repeats}")
     print(f"PNG decode alone: {n} frames in {t_dec:.2f} s = {n / t_dec:.1f} frames/s")
     print(f"convert:          {r.n_frames} frames in {t_conv:.2f} s = {fps:.1f} frames/s; "
           f"convert/decode time {ratio:.2f}x (goal <= 2x; per repeat "

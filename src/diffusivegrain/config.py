@@ -275,6 +275,7 @@ class ConvertParams(Section):
     splits: dict[Literal["manipulator", "robot", "experiment", "spacing"], Splits] = None
     split_seed: int = None
     compression: Compression | None = None
+    height_compression: Compression | None = None
     workers: PosInt = None
     skip_bad: bool = None
     track: TrackParams = None

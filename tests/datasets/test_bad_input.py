@@ -145,8 +145,8 @@ def _corrupt_h5(p: Path) -> str:
         spans = [(ds.id.get_chunk_info(i).byte_offset, ds.id.get_chunk_info(i).size)
                  for i in range(ds.id.get_num_chunks())]
     b = bytearray(p.read_bytes())
-    for off, n in spans:
-        b[off:off + n] = b"\xff" * n
+    for off, n in spans:  # garbage (not all 0xff: Fletcher-32 of 0xffff words is 0xffffffff, itself all 0xff)
+        b[off:off + n] = bytes((7 * i + 3) & 0xFF for i in range(n))
     p.write_bytes(bytes(b))
     return "dataset 'frames/height'"
 

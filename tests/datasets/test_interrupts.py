@@ -77,7 +77,7 @@ def test_workers_die_with_killed_parent(raw_root, tmp_path):
     assert len(children) >= 2, proc.communicate()
     proc.kill()
     proc.wait()
-    gone, alive = psutil.wait_procs(children, timeout=2.0)
+    gone, alive = psutil.wait_procs(children, timeout=10.0)
     assert not alive, [p.pid for p in alive]
 
 

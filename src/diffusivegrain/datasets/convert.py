@@ -58,7 +58,8 @@ class ConvertConfig:
     splits: dict = field(default_factory=lambda: {"manipulator": [0.8, 0.1, 0.1], "robot": [0.8, 0.1, 0.1],
                                                   "experiment": [0.0, 0.0, 1.0]})
     split_seed: int = 0
-    compression: str | None = "lzf"  # none | lzf | gzipN (chosen by benchmarks/bench_convert.py)
+    compression: str | None = "lzf"  # masks and action images: none | lzf | gzipN (benchmarks/bench_convert.py)
+    height_compression: str | None = None  # heights (noisy int16: lzf saves a third at 15x the write cost)
     workers: int = 2
     skip_bad: bool = False
     track: TrackConfig = TrackConfig()
@@ -72,8 +73,9 @@ class ConvertConfig:
         for k in ("state_range_mm", "delta_range_mm"):
             if k in kw:
                 kw[k] = tuple(float(x) for x in kw[k])
-        if kw.get("compression") in ("none", "None"):
-            kw["compression"] = None
+        for k in ("compression", "height_compression"):
+            if kw.get(k) in ("none", "None"):
+                kw[k] = None
         return cls(**kw)
 
 
@@ -323,7 +325,8 @@ def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: 
     ok = False
     own_pool = None
     try:
-        writer = H5Writer(out_path, grid.shape, cfg.compression)
+        writer = H5Writer(out_path, grid.shape, cfg.compression,
+                          compression_of={"frames/height": cfg.height_compression})
         if pool is None and cfg.workers > 1 and len(jobs) > 1:
             own_pool = pool = mp.get_context("fork").Pool(cfg.workers, initializer=pool_worker_start)
         results = pool.imap(_worker, [j for j in jobs if j[0].is_dir()]) if pool is not None \
@@ -379,6 +382,7 @@ def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: 
                              "target (next - state) uses delta_range_mm",
             "action_image": ActionImageSpec().to_dict(), "vision": asdict(VisionConfig()), "track": asdict(cfg.track),
             "action_ids": ACTION_IDS, "compression": cfg.compression or "none",
+            "height_compression": cfg.height_compression or "none",
             "pose_source": "diffusivegrain.vision on the vision_px grid, robot heading tracked through each trial "
                            "(frames/robot_flag); robot actions placed at the image-derived robot pose of I_t, "
                            "manipulator actions at gantry_xy_mm + orientation_deg",

@@ -95,20 +95,28 @@ def augmented_layout(h: int, w: int) -> dict[str, tuple[tuple, Any]]:
 _HEIGHT_COLUMNS = {"height_mm": "height", "stamp_mm": "stamp"}  # given in mm, stored as int16 steps
 
 
+def _filter(compression: str | None) -> dict[str, Any]:
+    """h5py create_dataset keywords of a compression name (None | lzf | gzipN)."""
+    if compression in (None, "none"):
+        return {}
+    if compression.startswith("gzip"):
+        return {"compression": "gzip", "compression_opts": int(compression[4:] or 4)}
+    return {"compression": "lzf"}
+
+
 class H5Writer:
     """Appends rows to the datasets of ``layout``; ``close(commit=True)`` renames the temp file onto
     the target. Image datasets are chunked per row and compressed; heights are int16 steps."""
 
-    def __init__(self, target: str | os.PathLike, res: tuple[int, int], compression: str | None, layout=converted_layout):
+    def __init__(self, target: str | os.PathLike, res: tuple[int, int], compression: str | None, layout=converted_layout,
+                 compression_of: dict[str, str | None] | None = None):
+        """``compression`` (None | lzf | gzipN) for every image dataset, or per dataset name in
+        ``compression_of``."""
         self.target = Path(target)
         self.target.parent.mkdir(parents=True, exist_ok=True)
         clean_stale_temp(self.target)
         self.tmp = temp_path(self.target)
-        comp: dict[str, Any] = {"compression": "lzf"}
-        if compression is None:
-            comp = {}
-        elif compression.startswith("gzip"):
-            comp = {"compression": "gzip", "compression_opts": int(compression[4:] or 4)}
+        comp_of = compression_of or {}
         self.ds: dict[str, h5py.Dataset] = {}
         self.f = None
         register_temp(self.tmp)
@@ -116,7 +124,7 @@ class H5Writer:
             # libver 'earliest' + no times: the same input gives the same bytes
             self.f = h5py.File(self.tmp, "w", libver="earliest", track_order=False)
             for name, (shape, dtype) in layout(*res).items():
-                self._mk(name, shape, dtype, comp)
+                self._mk(name, shape, dtype, _filter(comp_of.get(name, compression)))
         except BaseException:  # an interrupt while the file is being set up
             self.close(commit=False)
             raise
@@ -128,7 +136,8 @@ class H5Writer:
         chunks = (1, *shape) if image else (4096, *shape)
         self.ds[name] = self.f.create_dataset(
             name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=chunks, track_times=False,
-            **({**comp, "shuffle": bool(comp) and np.dtype(dtype).itemsize > 1} if image else {}))
+            # fletcher32: a damaged chunk fails to read, compressed or not
+            **({**comp, "shuffle": bool(comp) and np.dtype(dtype).itemsize > 1, "fletcher32": True} if image else {}))
 
     def _append(self, group: str, cols: dict[str, np.ndarray]) -> None:
         for k, v in cols.items():
