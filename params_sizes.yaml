@@ -6,7 +6,7 @@ sizes:
     sim:
       frames_per_action: 10   # video-like sub-action frames, for figures; the predictors learn whole actions
     capture: {}
-    convert: {resolution: 400, pairs: action}   # lzf: 230 kB/frame vs 174 with gzip1, 17 % less CPU, loads 1.4x faster (bench_convert.py)
+    convert: {resolution: 400, pairs: action}   # storage measured with benchmarks/bench_convert.py: docs/hdf5_layout.md
     augment: {}
     train_env: {}
     train_robot: {}
