@@ -232,7 +232,8 @@ fig10:              # error against obstacle gap: GRAIN's obstacle head and f_e 
 pack_worldmodels:   # trained predictors -> self-describing world-model files
   out_dir: models/worldmodels
 
-worldmodel:         # inference options of the image world models (evaluation, deploy); no retraining.
+worldmodel:         # inference options of the image world models (Table 3, Fig. 10; the planner overrides
+                    # them with planning.sampler); no retraining.
                     # Pose-Diffusion samples as trained (train_pose_diffusion.diffusion)
   # chosen on f_e's validation split (moved obstacles, no change 29.1 mm): DDIM-10 24.6, DDPM-10 22.1,
   # DDPM-20 19.9, DDPM-50 18.1 mm (README "What limits f_e"); DDPM-20 at twice DDIM-10's cost
