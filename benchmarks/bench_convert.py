@@ -25,7 +25,7 @@ import numpy as np
 
 from diffusivegrain.datasets import ConvertConfig, convert_dataset
 from diffusivegrain.datasets.convert import _frame_pairs, trial_paths
-from diffusivegrain.datasets.h5io import read_heights
+from diffusivegrain.datasets.h5io import compression_filter, read_heights
 from diffusivegrain.raw import RawTrial
 
 
@@ -102,8 +102,8 @@ def main() -> None:
         f32 = Path(d) / "float32.h5"
         with h5py.File(out, "r") as f, h5py.File(f32, "w") as g:
             h = f["frames/height"]
-            kw = {} if hcomp is None else {"compression": "lzf", "shuffle": True} if hcomp == "lzf" else \
-                {"compression": "gzip", "compression_opts": int(hcomp[4:] or 4), "shuffle": True}
+            kw = compression_filter(hcomp)
+            kw.update(shuffle=bool(kw))
             ds = g.create_dataset("height_mm", shape=h.shape, dtype=np.float32, chunks=(1, *h.shape[1:]), **kw)
             for i in range(h.shape[0]):
                 ds[i] = read_heights(f, i)

@@ -95,7 +95,7 @@ def augmented_layout(h: int, w: int) -> dict[str, tuple[tuple, Any]]:
 _HEIGHT_COLUMNS = {"height_mm": "height", "stamp_mm": "stamp"}  # given in mm, stored as int16 steps
 
 
-def _filter(compression: str | None) -> dict[str, Any]:
+def compression_filter(compression: str | None) -> dict[str, Any]:
     """h5py create_dataset keywords of a compression name (None | lzf | gzipN)."""
     if compression in (None, "none"):
         return {}
@@ -106,7 +106,8 @@ def _filter(compression: str | None) -> dict[str, Any]:
 
 class H5Writer:
     """Appends rows to the datasets of ``layout``; ``close(commit=True)`` renames the temp file onto
-    the target. Image datasets are chunked per row and compressed; heights are int16 steps."""
+    the target. Image datasets are chunked per row, compressed as configured and checksummed;
+    heights are int16 steps."""
 
     def __init__(self, target: str | os.PathLike, res: tuple[int, int], compression: str | None, layout=converted_layout,
                  compression_of: dict[str, str | None] | None = None):
@@ -124,7 +125,7 @@ class H5Writer:
             # libver 'earliest' + no times: the same input gives the same bytes
             self.f = h5py.File(self.tmp, "w", libver="earliest", track_order=False)
             for name, (shape, dtype) in layout(*res).items():
-                self._mk(name, shape, dtype, _filter(comp_of.get(name, compression)))
+                self._mk(name, shape, dtype, compression_filter(comp_of.get(name, compression)))
         except BaseException:  # an interrupt while the file is being set up
             self.close(commit=False)
             raise
