@@ -30,7 +30,7 @@ from ..vision.track import FLAG_NAMES, UNRESOLVED, TrackConfig, track_headings
 from ..geometry import ACTION_IDS
 from ..utils.process import pool_worker_start
 from .action_image import ActionImageSpec, action_image
-from .h5io import HEIGHT_STEP_MM, MAX_OBSTACLES, SCHEMA_VERSION, H5Writer, temp_path
+from .h5io import HEIGHT_STEP_MM, MAX_OBSTACLES, SCHEMA_VERSION, H5Writer, encode_heights, temp_path
 
 @dataclass(frozen=True)
 class DatasetSpec:
@@ -132,7 +132,9 @@ def process_trial(path: Path, dataset: str, cfg: ConvertConfig, with_gt: bool = 
         errors = PoseErrors()
         n = len(used)
         H, W = out_grid.shape
-        fr = {"height_mm": np.empty((n, H, W), np.float32), "robot_mask": np.empty((n, H, W), np.uint8),
+        # heights as stored (int16 steps) and the mask bit-packed: a trial crosses the process pipe at
+        # a third of its float32 size
+        fr = {"height": np.empty((n, H, W), np.int16), "robot_mask_bits": np.empty((n, H, (W + 7) // 8), np.uint8),
               "robot": np.full((n, 3), np.nan, np.float32),
               "obstacles": np.full((n, MAX_OBSTACLES, 2), np.nan, np.float32),
               "n_obstacles": np.zeros(n, np.int8), "raw_index": np.asarray(used, np.int32),
@@ -158,8 +160,11 @@ def process_trial(path: Path, dataset: str, cfg: ConvertConfig, with_gt: bool = 
             timing["decode"] += t1 - t0
             timing["rectify"] += t2 - t1
             timing["detect"] += t3 - t2
-            fr["height_mm"][r] = _resample(hb, (H, W))
-            fr["robot_mask"][r] = _resample(st.robot_mask.astype(np.uint8), (H, W), nearest=True)
+            try:
+                fr["height"][r] = encode_heights(_resample(hb, (H, W)))
+            except ValueError as e:
+                raise RawFormatError(f"{p}: {e}") from None
+            fr["robot_mask_bits"][r] = np.packbits(_resample(st.robot_mask.astype(np.uint8), (H, W), nearest=True), axis=-1)
             k = min(len(st.obstacles), MAX_OBSTACLES)
             fr["n_obstacles"][r] = k
             if k:
@@ -350,6 +355,8 @@ def convert_dataset(raw_root: str | Path | list, out_path: str | Path, dataset: 
             fr, sm = r["frames"], r["samples"]
             nf = len(fr["raw_index"])
             tw = time.perf_counter()
+            fr = dict(fr)
+            fr["robot_mask"] = np.unpackbits(fr.pop("robot_mask_bits"), axis=-1, count=grid.shape[1])
             first = writer.add_frames({**fr, "trial": np.full(nf, t_index, np.int32)})
             sm = dict(sm)
             sm["state_frame"] = sm["state_frame"] + first
