@@ -29,8 +29,10 @@ PAPER_FRAMES = 24_590 + 13_480
 
 
 def timed_trial(rig: SimRig, setup: TrialSetup, commands: list[ActionCommand]) -> tuple[float, int, dict]:
-    """Seconds and frames for one trial after reset: execute + observe + PNG encode per step."""
+    """Seconds and frames for one trial after reset: execute + observe + PNG encode per step (and
+    the flow-rule iterations the actions ran)."""
     rig.reset(setup)
+    iters0 = rig.world.sand.flow_iterations  # grooming's own
     parts = {"execute": 0.0, "render": 0.0, "encode": 0.0}
     frames = 0
     t0 = time.perf_counter()
@@ -47,6 +49,7 @@ def timed_trial(rig: SimRig, setup: TrialSetup, commands: list[ActionCommand]) -
         parts["render"] += c - b
         parts["encode"] += d - c
         frames += len(res.frames) + 1
+    parts["flow_iterations"] = rig.world.sand.flow_iterations - iters0
     return time.perf_counter() - t0, frames, parts
 
 
@@ -116,11 +119,17 @@ def slope_cost(repeats: int) -> None:
             TrialSetup("robot", slope, (), 0.0, (300, 150), seed), [ActionCommand("AF")] * 3),
     }.items():
         timed_trial(rig, *make(20.0, 0))  # JIT warm-up
-        ms = {}
+        ms, iters = {}, {}
         for slope in (20.0, 24.0):
-            runs = [timed_trial(rig, *make(slope, seed))[2]["execute"] / 3 * 1000 for seed in range(1, repeats + 1)]
-            ms[slope] = statistics.median(runs)
-        print(f"  {name:38s} 20 deg {ms[20.0]:7.1f}  24 deg {ms[24.0]:7.1f}  ratio {ms[24.0] / ms[20.0]:.2f} (goal <= 2)")
+            runs, its = [], []
+            for seed in range(1, repeats + 1):
+                parts = timed_trial(rig, *make(slope, seed))[2]
+                runs.append(parts["execute"] / 3 * 1000)
+                its.append(parts["flow_iterations"] / 3)
+            ms[slope], iters[slope] = statistics.median(runs), statistics.median(its)
+        print(f"  {name:38s} 20 deg {ms[20.0]:7.1f}  24 deg {ms[24.0]:7.1f}  ratio {ms[24.0] / ms[20.0]:.2f} (goal <= 2); "
+              f"flow iterations per action {iters[20.0]:.0f} vs {iters[24.0]:.0f} ({iters[24.0] / iters[20.0]:.2f}x), "
+              f"{1e3 * ms[20.0] / iters[20.0]:.0f} vs {1e3 * ms[24.0] / iters[24.0]:.0f} us each")
 
 
 def capture_workers(quick: bool) -> None:

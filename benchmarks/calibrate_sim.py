@@ -3,6 +3,8 @@
     python benchmarks/calibrate_sim.py                 # fit + validation + sensitivity (~10 min)
     python benchmarks/calibrate_sim.py --quick         # fewer repeats and a coarser grid (~3 min)
     python benchmarks/calibrate_sim.py --json calibration.json
+    python benchmarks/calibrate_sim.py --no-fit --json reports/simulator/calibration.json
+                                                       # the configured values: targets, validation, sensitivity (~2 min)
 
 The paper does not give the obstacles' make-up (infill, burial), the sand-obstacle drag, the
 leg's placement relative to the obstacle pair, the leg's stride, a planted leg's resistance or the
@@ -25,6 +27,7 @@ import json
 import math
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -289,6 +292,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="2 repeats per cell, 2 robot trials per action")
     ap.add_argument("--json", help="also write the report here")
+    ap.add_argument("--no-fit", action="store_true",
+                    help="evaluate the configured values (params.yaml's sim section) instead of fitting them")
     args = ap.parse_args()
     repeats, trials = (2, 2) if args.quick else (3, 3)
     t0 = time.perf_counter()
@@ -300,15 +305,24 @@ def main() -> None:
              "sim.robot.passive_drag_ratio": cfg.robot.passive_drag_ratio,
              "sim.robot.com_height_mm": cfg.robot.com_height_mm}
     log("# Simulator calibration (SIMULATED; ground truth)")
-    log("\n## Fit: obstacle mechanics and leg placement -> Fig. 3 fore-aft ratios at 0 and 2 cm")
-    fitted, fit_r = fit_spacing(start, repeats, log)
-    log("\n## Fit: stride -> robot AF fore-aft")
-    fitted, af = fit_stride(fitted, trials, log)
-    log("\n## Fit: planted-leg resistance and centre of mass -> robot FP and LP fore-aft")
-    fitted, stance = fit_stance(fitted, trials, log)
-    log("\n## Refit: stride -> robot AF fore-aft, at the fitted stance")
-    fitted, af = fit_stride(fitted, trials, log)
-    report: dict = {"parameters": {p.key: {"value": fitted[p.key], "bounds": [p.low, p.high], "source": p.source}
+    if args.no_fit:
+        log("\n## The configured values, not fitted")
+        fitted = start
+        fit_r = spacing_ratios(fitted, repeats)
+        af = robot_changes(fitted, trials, actions=("AF",))["AF"]["fore_aft_mm"]
+        stance = robot_changes(fitted, trials, actions=STANCE_ACTIONS)
+    else:
+        log("\n## Fit: obstacle mechanics and leg placement -> Fig. 3 fore-aft ratios at 0 and 2 cm")
+        fitted, fit_r = fit_spacing(start, repeats, log)
+        log("\n## Fit: stride -> robot AF fore-aft")
+        fitted, af = fit_stride(fitted, trials, log)
+        log("\n## Fit: planted-leg resistance and centre of mass -> robot FP and LP fore-aft")
+        fitted, stance = fit_stance(fitted, trials, log)
+        log("\n## Refit: stride -> robot AF fore-aft, at the fitted stance")
+        fitted, af = fit_stride(fitted, trials, log)
+    report: dict = {"source": "SIMULATED ground truth (benchmarks/calibrate_sim.py)",
+                    "values": "configured (params.yaml)" if args.no_fit else "fitted",
+                    "parameters": {p.key: {"value": fitted[p.key], "bounds": [p.low, p.high], "source": p.source}
                                    for p in PARAMS},
                     "calibration": {"fore_aft_ratio_0cm": [fit_r["fore_aft_ratio_0cm"], TARGETS["fore_aft_ratio_0cm"]],
                                     "fore_aft_ratio_2cm": [fit_r["fore_aft_ratio_2cm"], TARGETS["fore_aft_ratio_2cm"]],
@@ -333,8 +347,11 @@ def main() -> None:
     report["seconds"] = time.perf_counter() - t0
     log(json.dumps(report, indent=1, default=float))
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(report, f, indent=1, default=float)
+        out = Path(args.json)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(f".{out.name}.tmp")
+        tmp.write_text(json.dumps(report, indent=1, default=float) + "\n")
+        tmp.replace(out)
 
 
 if __name__ == "__main__":

@@ -1,46 +1,101 @@
-"""How far the simulated avalanche moves an obstacle the leg does not touch.
+"""How far the simulated avalanche moves an obstacle the leg does not touch, by slope.
 
-    python benchmarks/sim_reach.py [--slope 20] [--seeds 4]
+    python benchmarks/sim_reach.py [--slopes 16 20 22 24] [--seeds 4] [--json reports/simulator/reach.json]
 
 One gantry leg ("left") excavates with its hub ``lead`` mm down-slope of a lone 25 mm hemisphere,
-``lateral`` mm beside its axis; printed per placement: the obstacle's median displacement over
-``--seeds`` groomed terrains and the share of trials in which the leg touched it (simulator
-ground truth: this describes the simulator, it reports no pipeline result).
+``lateral`` mm beside its axis. Per slope and placement: the obstacle's median displacement over
+``--seeds`` groomed terrains and the share of trials in which the leg touched it; then a summary
+per slope: how far up-slope and beside the leg the avalanche alone still moves the obstacle 5 mm.
+Simulator ground truth: this describes the simulator, it reports no pipeline result.
+
+On slopes below the thick-layer angle of repose (``sim.sand.angle_of_repose_deg``, theta_1) sand
+set moving stops as soon as the leg's pit has relaxed, so the reach is the pit's own; above it the
+bed is metastable (Daerr & Douady 1999) and the failure spreads up-slope and sideways.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 
 from diffusivegrain.rig import ActionCommand, ObstacleSpec, TrialSetup
 from diffusivegrain.sim import SimConfig, SimRig
 
+LEADS_MM = (30, 40, 50, 60, 70, 80, 100)
+LATERALS_MM = (0.0, 20.0, 40.0, 60.0)
+MOVED_MM = 5.0  # "moved": the vision's obstacle error is about 1 mm, the paper's moved threshold 5 mm
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--slope", type=float, default=20.0)
-    ap.add_argument("--seeds", type=int, default=4)
-    a = ap.parse_args()
-    rig = SimRig(SimConfig())
-    rig.connect()
+
+def reach(rig: SimRig, slope: float, seeds: int) -> dict:
+    """(lead, lateral) -> (median move mm, share of trials with leg contact, moves without contact)."""
     x0, y0 = 300.0, 330.0
-    print(f"slope {a.slope} deg, {a.seeds} terrains per placement")
-    print(f"{'lead mm':>7} {'lateral mm':>10} {'median move mm':>14} {'leg contact':>11}")
-    for lateral in (0.0, 20.0, 40.0):
-        for lead in (30, 40, 50, 60, 70, 80, 100):
+    out = {}
+    for lateral in LATERALS_MM:
+        for lead in LEADS_MM:
             moves, contact = [], []
-            for seed in range(a.seeds):
-                rig.reset(TrialSetup("manipulator", a.slope, (ObstacleSpec(x0 + lateral, y0, radius_mm=25.0),), 0.0,
+            for seed in range(seeds):
+                rig.reset(TrialSetup("manipulator", slope, (ObstacleSpec(x0 + lateral, y0, radius_mm=25.0),), 0.0,
                                      None, 100 + seed))
                 before = rig.ground_truth()["obstacles"][0]
                 res = rig.execute(ActionCommand("left", (x0 + 75.0, y0 - lead), 0.0, park_after=True))
                 after = rig.ground_truth()["obstacles"][0]
                 moves.append(math.hypot(after["x"] - before["x"], after["y"] - before["y"]))
                 contact.append(any(e.startswith("leg_obstacle_contact") for e in res.events))
-            print(f"{lead:7.0f} {lateral:10.0f} {np.median(moves):14.1f} {np.mean(contact):11.0%}")
+            free = [m for m, c in zip(moves, contact) if not c]
+            out[lead, lateral] = (float(np.median(moves)), float(np.mean(contact)), free)
+    return out
+
+
+def summary(r: dict) -> tuple[str, str, str]:
+    """Farthest lead (on the axis) and lateral offset at which the median move is >= MOVED_MM with no
+    leg contact in any trial, and the largest single move without contact."""
+    def free_reach(lateral: float) -> str:
+        hit = [lead for lead in LEADS_MM if r[lead, lateral][0] >= MOVED_MM and r[lead, lateral][1] == 0.0]
+        return f"{max(hit)} mm" if hit else "-"
+
+    lateral = [lat for lat in LATERALS_MM if any(r[lead, lat][0] >= MOVED_MM and r[lead, lat][1] == 0.0
+                                                  for lead in LEADS_MM)]
+    biggest = max((m for v in r.values() for m in v[2]), default=0.0)
+    return free_reach(0.0), f"{max(lateral):.0f} mm" if lateral else "-", f"{biggest:.1f} mm"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--slopes", type=float, nargs="+", default=[16.0, 20.0, 22.0, 24.0])
+    ap.add_argument("--seeds", type=int, default=4)
+    ap.add_argument("--json", help="also write the placements and the summary here")
+    a = ap.parse_args()
+    cfg = SimConfig()
+    rig = SimRig(cfg)
+    rig.connect()
+    results = {}
+    for slope in a.slopes:
+        r = results[slope] = reach(rig, slope, a.seeds)
+        print(f"\nslope {slope:g} deg, {a.seeds} terrains per placement")
+        print(f"{'lead mm':>7} {'lateral mm':>10} {'median move mm':>14} {'leg contact':>11}")
+        for lateral in LATERALS_MM:
+            for lead in LEADS_MM:
+                m, c, _ = r[lead, lateral]
+                print(f"{lead:7.0f} {lateral:10.0f} {m:14.1f} {c:11.0%}")
     rig.disconnect()
+    print(f"\nthe avalanche alone (no leg contact in any trial; theta_1 = {cfg.sand.angle_of_repose_deg:g} deg):")
+    print(f"{'slope':>6} {'up-slope reach':>15} {'lateral reach':>14} {'largest move':>13}")
+    print(f"{'':>6} {'(median >= 5 mm)':>15} {'(median >= 5 mm)':>14} {'w/o contact':>13}")
+    for slope, r in results.items():
+        up, side, big = summary(r)
+        print(f"{slope:6g} {up:>15} {side:>14} {big:>13}")
+    if a.json:
+        out = {"source": "SIMULATED ground truth (benchmarks/sim_reach.py)", "seeds": a.seeds,
+               "theta_1_deg": cfg.sand.angle_of_repose_deg, "moved_mm": MOVED_MM, "slopes": {
+                   f"{slope:g}": {"placements": [{"lead_mm": lead, "lateral_mm": lat, "median_move_mm": round(m, 2),
+                                                  "leg_contact": round(c, 3)} for (lead, lat), (m, c, _) in r.items()],
+                                  "summary": dict(zip(("up_slope_reach", "lateral_reach", "largest_move_without_contact"),
+                                                      summary(r)))} for slope, r in results.items()}}
+        Path(a.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.json).write_text(json.dumps(out, indent=1) + "\n")
 
 
 if __name__ == "__main__":

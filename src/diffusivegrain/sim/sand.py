@@ -334,6 +334,7 @@ class SandBed:
         self.flowing = np.zeros((self.ny, self.nx), dtype=np.uint8)
         self.h_rest = np.zeros((self.ny, self.nx), dtype=np.float64)  # surface when last at rest
         self.lost_mm3 = 0.0  # sand thrown out of the tank
+        self.flow_iterations = 0  # flow-rule iterations run on this bed (benchmarks: cost per action)
 
     @property
     def volume_mm3(self) -> float:
@@ -355,6 +356,7 @@ class SandBed:
             self.sin_phi, self.cos_phi, self.dx, self.flow_depth, self.relax_factor,
             max_iters or self.max_iters, self.tol, self.h_rest, self.tan_thin, self.h_stop_length,
         )
+        self.flow_iterations += iters
         if not self.flowing.any():
             self.mark_rest()
         return iters, moved, disp
