@@ -234,7 +234,8 @@ def terrain_memory(values: dict, histories: int = 5) -> dict:
 
 
 def sand_checks() -> dict:
-    """Repose angle of a dropped heap, idle stability, runout with slope (no fitted parameter)."""
+    """Repose angle of a dropped heap and of a dug pit's faces, idle stability, runout with slope
+    (no fitted parameter)."""
     from diffusivegrain.sim.world import SimWorld
 
     out: dict = {}
@@ -248,6 +249,17 @@ def sand_checks() -> dict:
     flank = (w.sand.h > 3.0) & (w.sand.h < w.sand.h.max() - 3.0)
     out["heap_repose_deg"] = float(np.degrees(np.arctan(np.median(np.hypot(gx, gy)[flank]))))
     out["heap_volume_error_mm3"] = float(w.sand.volume_mm3 - v0)
+    # a pit dug by three cuts of the leg, each 8 mm deeper, on a level bed: the angle its faces settle at
+    w = SimWorld(cfg, 0.0, np.random.default_rng(1))
+    w.groom()
+    h0 = w.sand.h.copy()
+    for k in range(3):
+        w.carve_leg(300, 300, math.pi / 2, cfg.leg.hub_height_mm - 8.0 * k)
+    w.settle()
+    gy, gx = np.gradient(w.sand.h, w.sand.dx)
+    face = np.degrees(np.arctan(np.hypot(gx, gy)))[np.abs(w.sand.h - h0) > 3.0]
+    out["pit_face_deg"] = {"median": float(np.median(face)), "p90": float(np.percentile(face, 90)),
+                           "pit_depth_mm": float(-(w.sand.h - h0).min())}
     for slope in (16.0, 20.0, 24.0):
         w = SimWorld(cfg, slope, np.random.default_rng(1))
         w.groom()
