@@ -35,6 +35,7 @@ from diffusivegrain.capture.protocols import pre_robot, pre_spacing
 from diffusivegrain.reporting import paper_reference
 from diffusivegrain.rig import ActionCommand, ObstacleSpec, TrialSetup
 from diffusivegrain.sim import SimConfig, SimRig
+from diffusivegrain.sim.rig import PHYSICS_VERSION
 
 
 @dataclass(frozen=True)
@@ -332,7 +333,7 @@ def main() -> None:
         fitted, stance = fit_stance(fitted, trials, log)
         log("\n## Refit: stride -> robot AF fore-aft, at the fitted stance")
         fitted, af = fit_stride(fitted, trials, log)
-    report: dict = {"source": "SIMULATED ground truth (benchmarks/calibrate_sim.py)",
+    report: dict = {"source": "SIMULATED ground truth (benchmarks/calibrate_sim.py)", "physics_version": PHYSICS_VERSION,
                     "values": "configured (params.yaml)" if args.no_fit else "fitted",
                     "parameters": {p.key: {"value": fitted[p.key], "bounds": [p.low, p.high], "source": p.source}
                                    for p in PARAMS},

@@ -23,6 +23,7 @@ import numpy as np
 
 from diffusivegrain.rig import ActionCommand, ObstacleSpec, TrialSetup
 from diffusivegrain.sim import SimConfig, SimRig
+from diffusivegrain.sim.rig import PHYSICS_VERSION
 
 LEADS_MM = (30, 40, 50, 60, 70, 80, 100)
 LATERALS_MM = (0.0, 20.0, 40.0, 60.0)
@@ -88,7 +89,8 @@ def main() -> None:
         up, side, big = summary(r)
         print(f"{slope:6g} {up:>15} {side:>14} {big:>13}")
     if a.json:
-        out = {"source": "SIMULATED ground truth (benchmarks/sim_reach.py)", "seeds": a.seeds,
+        out = {"source": "SIMULATED ground truth (benchmarks/sim_reach.py)", "physics_version": PHYSICS_VERSION,
+               "seeds": a.seeds,
                "theta_1_deg": cfg.sand.angle_of_repose_deg, "moved_mm": MOVED_MM, "slopes": {
                    f"{slope:g}": {"placements": [{"lead_mm": lead, "lateral_mm": lat, "median_move_mm": round(m, 2),
                                                   "leg_contact": round(c, 3)} for (lead, lat), (m, c, _) in r.items()],

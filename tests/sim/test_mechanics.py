@@ -119,6 +119,29 @@ def test_identified_parameters_lie_inside_their_declared_bounds(monkeypatch):
         assert p.source
 
 
+def test_the_committed_simulator_reports_describe_the_configured_simulator():
+    """reports/simulator/ (docs/simulator.md) must be regenerated when the physics or an identified
+    value changes: ``calibrate_sim.py --no-fit --json ...`` and ``sim_reach.py --json ...``."""
+    import json
+    from pathlib import Path
+
+    from diffusivegrain.config import load_params
+    from diffusivegrain.sim.rig import PHYSICS_VERSION
+
+    root = Path(__file__).resolve().parents[2]
+    cal = json.loads((root / "reports" / "simulator" / "calibration.json").read_text())
+    reach = json.loads((root / "reports" / "simulator" / "reach.json").read_text())
+    assert cal["physics_version"] == reach["physics_version"] == PHYSICS_VERSION
+    assert cal["values"] == "configured (params.yaml)"
+    params = load_params(root / "params.yaml")
+    for key, entry in cal["parameters"].items():
+        section, _, name = key.rpartition(".")
+        value = params["capture"]["protocols"]["pre_spacing"][name] if section == "pre_spacing" \
+            else params["sim"][section.split(".")[1]][name]
+        assert entry["value"] == pytest.approx(value), key
+    assert reach["theta_1_deg"] == params["sim"]["sand"]["angle_of_repose_deg"]
+
+
 def test_the_chassis_keeps_obstacles_out_from_under_it():
     """The chassis rides lower than an obstacle's top: one slid against the robot's front, or
     walked onto, ends beside the body's footprint, never under it (the camera must see it)."""
