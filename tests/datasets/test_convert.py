@@ -97,6 +97,27 @@ def test_deterministic_bytes_serial_and_parallel(raw_root, cfg, tmp_path, conver
     assert not list(tmp_path.glob(".*.tmp"))
 
 
+def test_stored_masks_and_heights_are_the_pose_readers_at_a_width_not_a_multiple_of_8(raw_root, cfg, tmp_path):
+    """Workers pass the robot mask bit-packed and the heights as int16 steps: at 44 px (rows of 5.5
+    bytes) the file holds exactly the vision grid's mask, nearest-resampled, and its heights."""
+    from diffusivegrain.vision import detect
+
+    c = ConvertConfig(**{**cfg.__dict__, "resolution": 44})
+    convert_dataset(raw_root, tmp_path / "r.h5", "robot", c)
+    with h5py.File(tmp_path / "r.h5", "r") as f:
+        tid = f["trials/trial_id"][int(f["frames/trial"][0])].decode()
+        rows = np.flatnonzero(f["frames/trial"][()] == int(f["frames/trial"][0]))
+        trial = RawTrial(raw_root / "robot" / tid)
+        vis = TankGrid(c.vision_px)
+        for r in rows:
+            hb = height_map(trial.frame(int(f["frames/raw_index"][r])), trial.calibration, vis)
+            mask = cv2.resize(detect(hb, vis).robot_mask.astype(np.uint8), (44, 44), interpolation=cv2.INTER_NEAREST)
+            assert mask.any()
+            np.testing.assert_array_equal(f["frames/robot_mask"][r], mask)
+            np.testing.assert_array_equal(f["frames/height"][r],
+                                          np.rint(cv2.resize(hb, (44, 44), interpolation=cv2.INTER_AREA) / np.float32(0.1)))
+
+
 def test_consecutive_pairs(raw_root, cfg, tmp_path):
     c = ConvertConfig(**{**cfg.__dict__, "pairs": "consecutive"})
     r = convert_dataset(raw_root, tmp_path / "r.h5", "experiment", c)
