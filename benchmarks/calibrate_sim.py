@@ -27,7 +27,6 @@ import json
 import math
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -36,6 +35,7 @@ from diffusivegrain.reporting import paper_reference
 from diffusivegrain.rig import ActionCommand, ObstacleSpec, TrialSetup
 from diffusivegrain.sim import SimConfig, SimRig
 from diffusivegrain.sim.rig import PHYSICS_VERSION
+from diffusivegrain.utils.atomic import write_bytes_atomic
 
 
 @dataclass(frozen=True)
@@ -360,11 +360,7 @@ def main() -> None:
     report["seconds"] = time.perf_counter() - t0
     log(json.dumps(report, indent=1, default=float))
     if args.json:
-        out = Path(args.json)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(f".{out.name}.tmp")
-        tmp.write_text(json.dumps(report, indent=1, default=float) + "\n")
-        tmp.replace(out)
+        write_bytes_atomic(args.json, (json.dumps(report, indent=1, default=float) + "\n").encode())
 
 
 if __name__ == "__main__":

@@ -17,13 +17,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 
 from diffusivegrain.rig import ActionCommand, ObstacleSpec, TrialSetup
 from diffusivegrain.sim import SimConfig, SimRig
 from diffusivegrain.sim.rig import PHYSICS_VERSION
+from diffusivegrain.utils.atomic import write_bytes_atomic
 
 LEADS_MM = (30, 40, 50, 60, 70, 80, 100)
 LATERALS_MM = (0.0, 20.0, 40.0, 60.0)
@@ -53,14 +53,11 @@ def reach(rig: SimRig, slope: float, seeds: int) -> dict:
 def summary(r: dict) -> tuple[str, str, str]:
     """Farthest lead (on the axis) and lateral offset at which the median move is >= MOVED_MM with no
     leg contact in any trial, and the largest single move without contact."""
-    def free_reach(lateral: float) -> str:
-        hit = [lead for lead in LEADS_MM if r[lead, lateral][0] >= MOVED_MM and r[lead, lateral][1] == 0.0]
-        return f"{max(hit)} mm" if hit else "-"
-
-    lateral = [lat for lat in LATERALS_MM if any(r[lead, lat][0] >= MOVED_MM and r[lead, lat][1] == 0.0
-                                                  for lead in LEADS_MM)]
+    free = [(lead, lat) for (lead, lat), (m, c, _) in r.items() if m >= MOVED_MM and c == 0.0]
+    up = [lead for lead, lat in free if lat == 0.0]
+    side = [lat for _, lat in free]
     biggest = max((m for v in r.values() for m in v[2]), default=0.0)
-    return free_reach(0.0), f"{max(lateral):.0f} mm" if lateral else "-", f"{biggest:.1f} mm"
+    return f"{max(up)} mm" if up else "-", f"{max(side):.0f} mm" if side else "-", f"{biggest:.1f} mm"
 
 
 def main() -> None:
@@ -96,8 +93,7 @@ def main() -> None:
                                                   "leg_contact": round(c, 3)} for (lead, lat), (m, c, _) in r.items()],
                                   "summary": dict(zip(("up_slope_reach", "lateral_reach", "largest_move_without_contact"),
                                                       summary(r)))} for slope, r in results.items()}}
-        Path(a.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(a.json).write_text(json.dumps(out, indent=1) + "\n")
+        write_bytes_atomic(a.json, (json.dumps(out, indent=1) + "\n").encode())
 
 
 if __name__ == "__main__":

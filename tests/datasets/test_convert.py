@@ -100,6 +100,7 @@ def test_deterministic_bytes_serial_and_parallel(raw_root, cfg, tmp_path, conver
 def test_stored_masks_and_heights_are_the_pose_readers_at_a_width_not_a_multiple_of_8(raw_root, cfg, tmp_path):
     """Workers pass the robot mask bit-packed and the heights as int16 steps: at 44 px (rows of 5.5
     bytes) the file holds exactly the vision grid's mask, nearest-resampled, and its heights."""
+    from diffusivegrain.datasets.h5io import encode_heights
     from diffusivegrain.vision import detect
 
     c = ConvertConfig(**{**cfg.__dict__, "resolution": 44})
@@ -115,7 +116,7 @@ def test_stored_masks_and_heights_are_the_pose_readers_at_a_width_not_a_multiple
             assert mask.any()
             np.testing.assert_array_equal(f["frames/robot_mask"][r], mask)
             np.testing.assert_array_equal(f["frames/height"][r],
-                                          np.rint(cv2.resize(hb, (44, 44), interpolation=cv2.INTER_AREA) / np.float32(0.1)))
+                                          encode_heights(cv2.resize(hb, (44, 44), interpolation=cv2.INTER_AREA)))
 
 
 def test_consecutive_pairs(raw_root, cfg, tmp_path):

@@ -96,6 +96,14 @@ def test_the_robot_slips_more_as_the_slope_nears_repose():
     assert fore_aft[16.0] > fore_aft[20.0] > fore_aft[24.0] > 0
 
 
+def _configured(params: dict, key: str) -> float:
+    """The params value of an identified parameter: ``sim.<section>.<name>`` or ``pre_spacing.<name>``."""
+    section, _, name = key.rpartition(".")
+    if section == "pre_spacing":
+        return params["capture"]["protocols"]["pre_spacing"][name]
+    return params["sim"][section.split(".")[1]][name]
+
+
 def test_identified_parameters_lie_inside_their_declared_bounds(monkeypatch):
     import importlib.util
     import sys
@@ -110,11 +118,7 @@ def test_identified_parameters_lie_inside_their_declared_bounds(monkeypatch):
     spec.loader.exec_module(cal)
     params = load_params(root / "params.yaml")
     for p in cal.PARAMS:
-        section, _, name = p.key.rpartition(".")
-        if section == "pre_spacing":
-            value = params["capture"]["protocols"]["pre_spacing"][name]
-        else:
-            value = params["sim"][section.split(".")[1]][name]
+        value = _configured(params, p.key)
         assert p.low <= value <= p.high, p.key
         assert p.source
 
@@ -135,10 +139,7 @@ def test_the_committed_simulator_reports_describe_the_configured_simulator():
     assert cal["values"] == "configured (params.yaml)"
     params = load_params(root / "params.yaml")
     for key, entry in cal["parameters"].items():
-        section, _, name = key.rpartition(".")
-        value = params["capture"]["protocols"]["pre_spacing"][name] if section == "pre_spacing" \
-            else params["sim"][section.split(".")[1]][name]
-        assert entry["value"] == pytest.approx(value), key
+        assert entry["value"] == pytest.approx(_configured(params, key)), key
     assert reach["theta_1_deg"] == params["sim"]["sand"]["angle_of_repose_deg"]
 
 
