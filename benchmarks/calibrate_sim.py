@@ -234,13 +234,13 @@ def terrain_memory(values: dict, histories: int = 5) -> dict:
             "spread_over_mean": float(np.std(moved) / m) if m > 0 else float("nan")}
 
 
-def sand_checks() -> dict:
+def sand_checks(cfg: SimConfig | None = None) -> dict:
     """Repose angle of a dropped heap and of a dug pit's faces, idle stability, runout with slope
-    (no fitted parameter)."""
+    (no fitted parameter). ``cfg``: the configured simulator unless given."""
     from diffusivegrain.sim.world import SimWorld
 
     out: dict = {}
-    cfg = SimConfig()
+    cfg = cfg or SimConfig()
     w = SimWorld(cfg, 0.0, np.random.default_rng(0))
     X, Y = np.meshgrid((np.arange(w.sand.nx) + 0.5) * w.sand.dx, (np.arange(w.sand.ny) + 0.5) * w.sand.dx)
     w.sand.h[:] = np.clip(60.0 - np.hypot(X - 300, Y - 300), 0, None) * 2.0  # a 120 mm steep cone

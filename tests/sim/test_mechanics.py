@@ -125,7 +125,8 @@ def test_identified_parameters_lie_inside_their_declared_bounds(monkeypatch):
 
 def test_the_committed_simulator_reports_describe_the_configured_simulator():
     """reports/simulator/ (docs/simulator.md) must be regenerated when the physics or an identified
-    value changes: ``calibrate_sim.py --no-fit --json ...`` and ``sim_reach.py --json ...``."""
+    value changes: ``calibrate_sim.py --no-fit --json ...``, ``sim_reach.py --json ...`` and
+    ``sand_tradeoff.py --json ...``."""
     import json
     from pathlib import Path
 
@@ -135,12 +136,17 @@ def test_the_committed_simulator_reports_describe_the_configured_simulator():
     root = Path(__file__).resolve().parents[2]
     cal = json.loads((root / "reports" / "simulator" / "calibration.json").read_text())
     reach = json.loads((root / "reports" / "simulator" / "reach.json").read_text())
-    assert cal["physics_version"] == reach["physics_version"] == PHYSICS_VERSION
+    tradeoff = json.loads((root / "reports" / "simulator" / "sand_tradeoff.json").read_text())
+    assert cal["physics_version"] == reach["physics_version"] == tradeoff["physics_version"] == PHYSICS_VERSION
     assert cal["values"] == "configured (params.yaml)"
     params = load_params(root / "params.yaml")
     for key, entry in cal["parameters"].items():
         assert entry["value"] == pytest.approx(_configured(params, key)), key
     assert reach["theta_1_deg"] == params["sim"]["sand"]["angle_of_repose_deg"]
+    sand = params["sim"]["sand"]
+    assert tradeoff["configured"] == {"theta_1_deg": sand["angle_of_repose_deg"],
+                                      "theta_2_deg": sand["thin_flow_stop_angle_deg"],
+                                      "h_stop_length_mm": sand["h_stop_length_mm"]}
 
 
 def test_the_chassis_keeps_obstacles_out_from_under_it():
