@@ -13,8 +13,8 @@ sooner and also steepens every face at rest.
 This sweeps theta_1 and L around the configured glass-bead values (Forterre & Pouliquen 2003:
 theta_1 = 20.9 deg, L = 1.3 d = 0.39 mm for d = 0.3 mm) and runs, at each point, the calibration's
 sand checks (``calibrate_sim.sand_checks``: the heap and pit-face angles, the idle bed), then one
-leg excavation at y = 400 mm on 20 and 24 deg beds, far enough from both walls that neither clips
-it: how far its disturbance (> 0.5 mm of change) reaches down-slope and up-slope of the hub.
+leg excavation at y = 400 mm on 20 and 24 deg beds: how far its disturbance (> 0.5 mm of change)
+reaches down-slope and up-slope of the hub, and whether it runs to a wall.
 Nothing is fitted and no configured value changes; the table shows the trade-off. Simulator ground truth: this describes
 the simulator, it reports no pipeline result.
 """
@@ -34,7 +34,7 @@ from diffusivegrain.sim.rig import PHYSICS_VERSION
 from diffusivegrain.sim.world import SimWorld
 from diffusivegrain.utils.atomic import write_bytes_atomic
 
-THETA_1_DEG = (20.9, 22.0, 23.0, 24.0)
+THETA_1_DEG = (19.5, 20.0, 20.9, 22.0, 23.0, 24.0)
 STOP_LENGTH_MM = (0.39, 0.78, 1.5, 3.0)  # 1.3, 2.6, 5 and 10 grain diameters
 EXCAVATION_Y_MM = 400.0
 DISTURBED_MM = 0.5
