@@ -31,6 +31,7 @@ stages:
     deps:
     - pipeline/preexperiments.py
     - src/diffusivegrain/__init__.py
+    - src/diffusivegrain/stats.py
     - src/diffusivegrain/analysis
     - src/diffusivegrain/config.py
     - src/diffusivegrain/geometry.py
@@ -51,6 +52,8 @@ stages:
     - reports/${size}/pre_experiments.json:
         cache: false
     - reports/${size}/fig3_ratio_vs_gap.csv:
+        cache: false
+    - reports/${size}/fig3_pre_experiments.md:
         cache: false
   convert:
     cmd: python pipeline/convert.py
@@ -279,6 +282,7 @@ stages:
     deps:
     - pipeline/evaluate_dataset.py
     - src/diffusivegrain/__init__.py
+    - src/diffusivegrain/stats.py
     - src/diffusivegrain/config.py
     - src/diffusivegrain/datasets
     - src/diffusivegrain/evaluation
@@ -317,6 +321,7 @@ stages:
     deps:
     - pipeline/fig10.py
     - src/diffusivegrain/__init__.py
+    - src/diffusivegrain/stats.py
     - src/diffusivegrain/config.py
     - src/diffusivegrain/datasets
     - src/diffusivegrain/evaluation
@@ -457,6 +462,7 @@ stages:
     - reports/${size}/fig3_pre_experiments.png
     - reports/${size}/pre_experiments.json
     - reports/${size}/fig3_ratio_vs_gap.csv
+    - reports/${size}/fig3_pre_experiments.md
     - reports/${size}/convert_report.json
     - reports/${size}/fig_augmentation.png
     - models/env

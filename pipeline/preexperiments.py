@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from diffusivegrain.analysis.preexperiments import (
-    figure, missing_trials, robot_state_changes, spacing_displacements, spacing_table,
+    figure, missing_trials, robot_state_changes, spacing_displacements, spacing_table, table_markdown,
 )
 from diffusivegrain.config import load_params
 from diffusivegrain.raw import load_manifest
@@ -42,6 +42,8 @@ def main(argv: list[str] | None = None) -> int:
                                             paper_reference()["fig3"]["fore_aft_ratio"]["by_gap_cm"].items()}}}
         write_json_atomic(metrics_path, out)
         write_bytes_atomic(reports_dir(params) / "fig3_ratio_vs_gap.csv", ratio_vs_gap_csv(spacing).encode())
+        write_bytes_atomic(reports_dir(params) / "fig3_pre_experiments.md",
+                           table_markdown(spacing, robot, simulated=simulated).encode())
         figure(spacing, robot, fig_path, simulated=simulated)
         for direction, rows in spacing["directions"].items():
             for gap, row in rows.items():

@@ -73,3 +73,39 @@ def test_a_configuration_without_trials_is_marked_missing(raw, tmp_path):
     json.dumps(t, allow_nan=False)  # strict JSON
     figure(t, robot_state_changes(copy, grid), tmp_path / "fig3.png")
     assert (tmp_path / "fig3.png").stat().st_size > 10_000
+
+
+def test_intervals_bracket_the_means_and_the_table_shows_the_paper_beside_ours(raw):
+    import json
+
+    from diffusivegrain.analysis.preexperiments import PAPER_FORE_AFT_RATIO, table_markdown
+
+    grid = TankGrid(400)
+    spacing = spacing_table(spacing_displacements(raw, grid))
+    robot = robot_state_changes(raw, grid)
+    for rows in spacing["directions"].values():
+        for row in rows.values():
+            lo, hi = row["ratio_ci95"]
+            assert lo <= row["ratio"] <= hi
+    for a, row in robot.items():
+        assert row["n_trials"] == 1 and row["fore_aft_mm_ci95"] is None  # one trial per action: no interval
+        assert row["fore_aft_over_paper"] == pytest.approx(row["fore_aft_mm"] / row["paper_fore_aft_mm"])
+    json.dumps({"spacing": spacing, "robot": robot}, allow_nan=False)
+    md = table_markdown(spacing, robot, simulated=True)
+    assert "SIMULATED" in md and f"| {PAPER_FORE_AFT_RATIO[0]:.2f} |" in md
+    fa0 = spacing["directions"]["fore_aft"]["0"]
+    assert f"| 0 | {fa0['ratio']:.2f} [{fa0['ratio_ci95'][0]:.2f}, {fa0['ratio_ci95'][1]:.2f}] (2) |" in md
+    af = robot["AF"]
+    assert f"| AF | {af['fore_aft_mm']:.2f} | {af['paper_fore_aft_mm']:.1f} |" in md
+
+
+def test_the_spacing_interval_widens_with_the_spread_of_the_repeats():
+    from diffusivegrain.analysis.preexperiments import SpacingResult
+
+    lone = [SpacingResult("lone", None, r, 40.0, None) for r in range(4)]
+    tight = spacing_table(lone + [SpacingResult("fore_aft", 0.0, r, 20.0 + 0.1 * r, None) for r in range(4)])
+    loose = spacing_table(lone + [SpacingResult("fore_aft", 0.0, r, 20.0 + 8.0 * (-1) ** r, None) for r in range(4)])
+    (tl, th), (ll, lh) = tight["directions"]["fore_aft"]["0"]["ratio_ci95"], loose["directions"]["fore_aft"]["0"]["ratio_ci95"]
+    assert th - tl < 0.02 < lh - ll
+    one = spacing_table(lone[:1] + [SpacingResult("fore_aft", 0.0, 0, 20.0, None)])
+    assert one["directions"]["fore_aft"]["0"]["ratio_ci95"] is None  # one repeat: no interval

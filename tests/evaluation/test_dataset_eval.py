@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from diffusivegrain.evaluation import bootstrap_ci, evaluate_method, load_samples, paired_bootstrap_ci
+from diffusivegrain.evaluation import evaluate_method, load_samples
+from diffusivegrain.stats import bootstrap_ci, paired_bootstrap_ci
 from diffusivegrain.evaluation.table3 import paired_differences, write_table3
 from diffusivegrain.reporting import paper_reference
 from diffusivegrain.worldmodels import NoChange
@@ -48,3 +50,21 @@ def test_table3_files_put_the_paper_beside_ours(processed, tmp_path):
     csv = paths[1].read_text().splitlines()
     assert csv[0].startswith("method,obstacle_cm") and len(csv) == 3
     assert r"\begin{tabular}" in paths[2].read_text()
+
+
+
+def test_t_intervals_over_trials_and_of_a_ratio():
+    from scipy.stats import t as student_t
+
+    from diffusivegrain.stats import ratio_t_ci, t_ci_over_trials
+
+    # trial means 1, 2, 3 (the second trial has two observations): mean of the 4 observations 2.0
+    lo, hi = t_ci_over_trials([1.0, 2.0, 2.0, 3.0], ["a", "b", "b", "c"])
+    half = student_t.ppf(0.975, 2) * 1.0 / np.sqrt(3)
+    assert (lo, hi) == pytest.approx((2.0 - half, 2.0 + half))
+    assert all(np.isnan(t_ci_over_trials([1.0, 2.0], ["a", "a"])))
+    # num = R * den exactly: no spread around the ratio
+    assert ratio_t_ci([1.0, 2.0, 3.0], [2.0, 4.0, 6.0]) == pytest.approx((0.5, 0.5))
+    lo, hi = ratio_t_ci([1.0, 3.0, 2.0, 2.0], [4.0, 4.0, 4.0, 4.0])
+    assert lo < 0.5 < hi
+    assert all(np.isnan(ratio_t_ci([1.0], [2.0])))

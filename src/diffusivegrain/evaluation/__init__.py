@@ -1,6 +1,4 @@
 """Dataset evaluation of the world models (paper Table 3, appendix "Additional Baselines")."""
 from .dataset_eval import EvalSample, MethodScores, evaluate_method, load_samples, score_predictions
-from .stats import bootstrap_ci, paired_bootstrap_ci
 
-__all__ = ["EvalSample", "MethodScores", "evaluate_method", "load_samples", "score_predictions", "bootstrap_ci",
-           "paired_bootstrap_ci"]
+__all__ = ["EvalSample", "MethodScores", "evaluate_method", "load_samples", "score_predictions"]

@@ -20,7 +20,7 @@ from ..datasets.h5io import read_heights
 from ..geometry import ACTION_NAMES, ROBOT_ACTIONS
 from ..predictors.metrics import GATE_MM, MOVED_MM, track_obstacles
 from ..worldmodels.base import SystemState, WorldModel
-from .stats import bootstrap_ci
+from ..stats import bootstrap_ci
 
 
 @dataclass

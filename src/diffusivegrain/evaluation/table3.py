@@ -11,7 +11,7 @@ import numpy as np
 from ..reporting import paper_reference
 from ..utils.atomic import write_bytes_atomic
 from .dataset_eval import MethodScores
-from .stats import paired_bootstrap_ci
+from ..stats import paired_bootstrap_ci
 
 LABELS = {"e2e_diffusion": "E2E-Diffusion", "pose_diffusion": "Pose-Diffusion", "grain": "GRAIN",
           "diffusivegrain": "DiffusiveGRAIN", "diffusivegrain_no_eaa": "DiffusiveGRAIN without EAA",
