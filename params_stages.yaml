@@ -151,8 +151,8 @@ convert:            # raw trials -> processed/*.h5 (docs/hdf5_layout.md)
   delta_range_mm: [-120.0, 120.0]    # [-1, 1] normalisation of changes
   splits: {manipulator: [0.8, 0.1, 0.1], robot: [0.8, 0.1, 0.1], experiment: [0.0, 0.5, 0.5], spacing: [0.0, 0.0, 1.0]}   # experiment: validation | test trials
   split_seed: 0
-  compression: lzf                   # masks, action images: none | lzf | gzipN (measured: benchmarks/bench_convert.py)
-  height_compression: none           # heights: noisy int16, lzf saves a third at 15x the write and 5x the load cost
+  compression: gzip1                 # masks, action images: none | gzipN (deflate: the same bytes in every run; benchmarks/bench_convert.py)
+  height_compression: none           # heights: noisy int16, compression saves a third at several times the write and load cost
   workers: 2
   skip_bad: false                    # true: skip bad trials, list them in the report
 
@@ -165,7 +165,7 @@ augment:            # paper Sec. 4.2: obstacles stamped into the robot data, lab
   radius_mm: [20.0, 27.0]
   rock_fraction: 0.5
   clearance_mm: 25.0
-  compression: lzf
+  compression: gzip1
 
 train_env:          # f_e: conditional DDPM U-Net (paper Table 4 values; sizes override)
   data: processed/manipulator.h5

@@ -63,6 +63,9 @@ def _set(d: dict, path: str, value):
     ("convert.splits.robot", [0, 0, 0], "convert.splits.robot: the fractions must not all be 0"),
     ("convert.state_range_mm", [120.0, -40.0], "convert.state_range_mm: must be [low, high] with low < high"),
     ("convert.bogus", 1, "convert.bogus: unknown key"),
+    # LZF gives different bytes for the same data in different processes: not a choice
+    ("convert.compression", "lzf", "convert.compression: must match"),
+    ("augment.compression", "lzf", "augment.compression: must match"),
     ("sim.sand.angle_max_stability_deg", float("nan"), "sim.sand.angle_max_stability_deg: must be a finite number"),
     ("sim.sand.angle_of_repose_deg", 31.0, "sim.sand.angle_of_repose_deg: must not exceed sand.angle_max_stability_deg"),
     ("sim.frames_per_action", 0, "sim.frames_per_action: must be greater than or equal to 1"),

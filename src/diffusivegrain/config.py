@@ -44,7 +44,9 @@ NonNegInt = Annotated[int, Field(ge=0)]
 Fraction = Annotated[float, Field(ge=0, le=1)]
 Pair = Annotated[list[float], Field(min_length=2, max_length=2)]
 PosPair = Annotated[list[Pos], Field(min_length=2, max_length=2)]
-Compression = Annotated[str, Field(pattern=r"^(none|lzf|gzip[0-9])$")]
+# HDF5 image compression: deflate (gzipN) or none. No LZF: liblzf leaves its hash table
+# uninitialised, so the same data compress to different bytes in different processes.
+Compression = Annotated[str, Field(pattern=r"^(none|gzip[0-9])$")]
 Slope = Annotated[float, Field(ge=0, le=35)]
 
 

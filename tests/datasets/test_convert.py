@@ -136,15 +136,15 @@ def test_dataloader_fork_and_spawn(converted):
 
 
 def test_each_image_dataset_gets_its_own_compression_and_a_checksum(tmp_path):
-    """Heights are written as given (none), masks and actions with lzf; every image chunk carries a
+    """Heights are written as given (none), masks and actions with deflate; every image chunk carries a
     Fletcher-32 checksum, so damage reads as an error even where nothing is compressed."""
     from diffusivegrain.datasets.h5io import H5Writer, read_heights
 
-    w = H5Writer(tmp_path / "x.h5", (16, 16), "lzf", compression_of={"frames/height": None})
+    w = H5Writer(tmp_path / "x.h5", (16, 16), "gzip1", compression_of={"frames/height": None})
     mm = np.linspace(-30.0, 110.0, 2 * 16 * 16, dtype=np.float32).reshape(2, 16, 16)
     w.add_frames({"height_mm": mm, "robot_mask": np.zeros((2, 16, 16), np.uint8), "trial": np.zeros(2, np.int32)})
     w.close(commit=True)
     with h5py.File(tmp_path / "x.h5", "r") as f:
         assert f["frames/height"].compression is None and f["frames/height"].fletcher32
-        assert f["frames/robot_mask"].compression == "lzf" and f["frames/robot_mask"].fletcher32
+        assert f["frames/robot_mask"].compression == "gzip" and f["frames/robot_mask"].fletcher32
         np.testing.assert_allclose(read_heights(f, slice(0, 2)), mm, atol=0.0501)

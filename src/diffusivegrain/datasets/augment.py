@@ -34,7 +34,7 @@ class AugmentConfig:
     clearance_mm: float = 25.0  # gap to the robot's pixels and the legs' paths
     wall_margin_mm: float = 45.0
     noise_mm: float = 0.6  # depth noise on the stamp (the camera's at ~600 mm)
-    compression: str | None = "lzf"
+    compression: str | None = "gzip1"
 
     @classmethod
     def from_params(cls, p: dict) -> "AugmentConfig":

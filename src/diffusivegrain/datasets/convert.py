@@ -58,8 +58,8 @@ class ConvertConfig:
     splits: dict = field(default_factory=lambda: {"manipulator": [0.8, 0.1, 0.1], "robot": [0.8, 0.1, 0.1],
                                                   "experiment": [0.0, 0.0, 1.0]})
     split_seed: int = 0
-    compression: str | None = "lzf"  # masks and action images: none | lzf | gzipN (benchmarks/bench_convert.py)
-    height_compression: str | None = None  # heights (noisy int16: lzf saves a third at 15x the write cost)
+    compression: str | None = "gzip1"  # masks and action images: none | gzipN (benchmarks/bench_convert.py)
+    height_compression: str | None = None  # heights: noisy int16, compression costs more than it saves
     workers: int = 2
     skip_bad: bool = False
     track: TrackConfig = TrackConfig()

@@ -96,12 +96,14 @@ _HEIGHT_COLUMNS = {"height_mm": "height", "stamp_mm": "stamp"}  # given in mm, s
 
 
 def compression_filter(compression: str | None) -> dict[str, Any]:
-    """h5py create_dataset keywords of a compression name (None | lzf | gzipN)."""
+    """h5py create_dataset keywords of a compression name (None | none | gzipN). Deflate gives the
+    same bytes for the same data; LZF does not (its hash table starts uninitialised), so it is not
+    offered."""
     if compression in (None, "none"):
         return {}
-    if compression.startswith("gzip"):
-        return {"compression": "gzip", "compression_opts": int(compression[4:] or 4)}
-    return {"compression": "lzf"}
+    if compression.startswith("gzip") and compression[4:].isdigit():
+        return {"compression": "gzip", "compression_opts": int(compression[4:])}
+    raise ValueError(f"compression {compression!r}: expected none or gzip0-gzip9")
 
 
 class H5Writer:
@@ -111,7 +113,7 @@ class H5Writer:
 
     def __init__(self, target: str | os.PathLike, res: tuple[int, int], compression: str | None, layout=converted_layout,
                  compression_of: dict[str, str | None] | None = None):
-        """``compression`` (None | lzf | gzipN) for every image dataset, or per dataset name in
+        """``compression`` (None | none | gzipN) for every image dataset, or per dataset name in
         ``compression_of``."""
         self.target = Path(target)
         self.target.parent.mkdir(parents=True, exist_ok=True)
