@@ -262,17 +262,31 @@ def sand_checks(cfg: SimConfig | None = None) -> dict:
     out["pit_face_deg"] = {"median": float(np.median(face)), "p90": float(np.percentile(face, 90)),
                            "pit_depth_mm": float(-(w.sand.h - h0).min())}
     for slope in (16.0, 20.0, 24.0):
-        w = SimWorld(cfg, slope, np.random.default_rng(1))
-        w.groom()
-        h0 = w.sand.h.copy()
-        idle = sum(w.sand.settle()[1] for _ in range(5))
-        w.carve_leg(300, 250, math.pi / 2, 10.0)
-        w.settle()
-        changed = np.abs(w.sand.h - h0) > 0.5
-        rows = np.nonzero(changed.any(axis=1))[0]
-        out[f"slope_{slope:g}"] = {"idle_moved_mm3": float(idle), "disturbed_cm2": float(changed.sum() * 0.25),
-                                   "disturbed_rows_mm": [float(rows.min() * 5.0), float(rows.max() * 5.0)]}
+        e = excavation(cfg, slope, 250.0)
+        out[f"slope_{slope:g}"] = {k: e[k] for k in ("idle_moved_mm3", "disturbed_cm2", "disturbed_rows_mm")}
     return out
+
+
+def excavation(cfg: SimConfig, slope: float, y_mm: float, disturbed_mm: float = 0.5) -> dict:
+    """A groomed bed left idle (5 settles), then one leg excavation with the hub at ``y_mm`` heading
+    up-slope: the idle bed's flow, and the area and reach of the change > ``disturbed_mm``."""
+    from diffusivegrain.sim.world import SimWorld
+
+    w = SimWorld(cfg, slope, np.random.default_rng(1))
+    w.groom()
+    h0 = w.sand.h.copy()
+    idle = sum(w.sand.settle()[1] for _ in range(5))
+    iters0 = w.sand.flow_iterations
+    w.carve_leg(300.0, y_mm, math.pi / 2, 10.0)
+    w.settle()
+    changed = np.abs(w.sand.h - h0) > disturbed_mm
+    rows = np.nonzero(changed.any(axis=1))[0]
+    low, high = rows.min() * w.sand.dx, (rows.max() + 1) * w.sand.dx
+    return {"idle_moved_mm3": float(idle), "disturbed_cm2": float(changed.sum() * w.sand.dx ** 2 / 100.0),
+            "disturbed_rows_mm": [float(low), float(rows.max() * w.sand.dx)],
+            "down_slope_mm": float(y_mm - low), "up_slope_mm": float(high - y_mm),
+            "reaches_a_wall": bool(low <= 0.0 or high >= cfg.tank_mm[1]),
+            "flow_iterations": int(w.sand.flow_iterations - iters0)}
 
 
 def sensitivity(values: dict, repeats: int, trials: int) -> dict:

@@ -26,18 +26,15 @@ import json
 import math
 import time
 
-import numpy as np
-
-from calibrate_sim import sand_checks
+from calibrate_sim import excavation, sand_checks
 from diffusivegrain.sim import SimConfig
 from diffusivegrain.sim.rig import PHYSICS_VERSION
-from diffusivegrain.sim.world import SimWorld
 from diffusivegrain.utils.atomic import write_bytes_atomic
 
 THETA_1_DEG = (19.5, 20.0, 20.9, 22.0, 23.0, 24.0)
 STOP_LENGTH_MM = (0.39, 0.78, 1.5, 3.0)  # 1.3, 2.6, 5 and 10 grain diameters
 EXCAVATION_Y_MM = 400.0
-DISTURBED_MM = 0.5
+REPORTED = ("disturbed_cm2", "down_slope_mm", "up_slope_mm", "reaches_a_wall", "flow_iterations")
 REPOSE_TARGET_DEG = (21.0, 23.0)
 
 
@@ -45,23 +42,6 @@ def h_stop_mm(theta_1: float, theta_2: float, length: float, slope: float) -> fl
     """Thickness below which a layer stops on ``slope`` (None: a layer of any thickness stops)."""
     t, t1, t2 = (math.tan(math.radians(a)) for a in (slope, theta_1, theta_2))
     return None if t <= t1 else length * (t2 - t) / (t - t1)
-
-
-def excavation(cfg: SimConfig, slope: float) -> dict:
-    """Disturbance of one leg excavation (hub at ``EXCAVATION_Y_MM``, heading up-slope)."""
-    w = SimWorld(cfg, slope, np.random.default_rng(1))
-    w.groom()
-    h0 = w.sand.h.copy()
-    iters0 = w.sand.flow_iterations
-    w.carve_leg(300.0, EXCAVATION_Y_MM, math.pi / 2, 10.0)
-    w.settle()
-    changed = np.abs(w.sand.h - h0) > DISTURBED_MM
-    rows = np.nonzero(changed.any(axis=1))[0]
-    low, high = rows.min() * w.sand.dx, (rows.max() + 1) * w.sand.dx
-    return {"disturbed_cm2": float(changed.sum() * w.sand.dx ** 2 / 100.0),
-            "down_slope_mm": float(EXCAVATION_Y_MM - low), "up_slope_mm": float(high - EXCAVATION_Y_MM),
-            "reaches_a_wall": bool(low <= 0.0 or high >= cfg.tank_mm[1]),
-            "flow_iterations": int(w.sand.flow_iterations - iters0)}
 
 
 def point(theta_1: float, length: float) -> dict:
@@ -73,7 +53,8 @@ def point(theta_1: float, length: float) -> dict:
             "h_stop_24deg_mm": h_stop_mm(theta_1, base.sand.thin_flow_stop_angle_deg, length, 24.0),
             "heap_repose_deg": s["heap_repose_deg"], "pit_face_median_deg": s["pit_face_deg"]["median"],
             "idle_moved_mm3": {k: s[f"slope_{k}"]["idle_moved_mm3"] for k in (16, 20, 24)},
-            "excavation": {k: excavation(cfg, float(k)) for k in (20, 24)},
+            "excavation": {k: {f: e[f] for f in REPORTED}
+                           for k, e in ((k, excavation(cfg, float(k), EXCAVATION_Y_MM)) for k in (20, 24))},
             "repose_in_target": all(REPOSE_TARGET_DEG[0] <= a <= REPOSE_TARGET_DEG[1]
                                     for a in (s["heap_repose_deg"], s["pit_face_deg"]["median"]))}
 

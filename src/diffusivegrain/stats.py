@@ -3,6 +3,7 @@ intervals for the few-trial pre-experiments."""
 from __future__ import annotations
 
 import numpy as np
+from scipy.stats import t as student_t
 
 
 def _trial_index(trials: np.ndarray) -> list[np.ndarray]:
@@ -39,20 +40,22 @@ def paired_bootstrap_ci(a, b, trials, n_boot: int = 2000, seed: int = 0, level: 
     return float(d.mean()), lo, hi
 
 
+def _t_quantile(k: int, level: float) -> float:
+    """Two-sided Student-t quantile at ``level`` with k - 1 degrees of freedom."""
+    return float(student_t.ppf(0.5 + level / 2, k - 1))
+
 
 def t_ci_over_trials(values, trials, level: float = 0.95) -> tuple[float, float]:
     """Student-t interval of the mean of ``values`` with the trials as the units: the observation
     mean +- t(k - 1) * sd(trial means) / sqrt(k), k trials. For few trials (the pre-experiments' 3 per
     action), where a percentile bootstrap has a handful of distinct resamples and runs narrow. NaN
     with fewer than 2 trials."""
-    from scipy.stats import t as student_t
-
     v, tr = np.asarray(values, float), np.asarray(trials)
     groups = _trial_index(tr)
     if len(groups) < 2:
         return float("nan"), float("nan")
     means = np.array([v[g].mean() for g in groups])
-    half = float(student_t.ppf(0.5 + level / 2, len(groups) - 1) * means.std(ddof=1) / np.sqrt(len(groups)))
+    half = float(_t_quantile(len(groups), level) * means.std(ddof=1) / np.sqrt(len(groups)))
     return float(v.mean() - half), float(v.mean() + half)
 
 
@@ -60,12 +63,10 @@ def ratio_t_ci(num, den, level: float = 0.95) -> tuple[float, float]:
     """Student-t interval of R = mean(num) / mean(den) over k paired units, linearised (the ratio
     estimator's standard error, Cochran 1977, Sec. 6.3): se = sd(num - R den) / (sqrt(k) mean(den)).
     NaN with fewer than 2 pairs or a zero mean denominator."""
-    from scipy.stats import t as student_t
-
     n, d = np.asarray(num, float), np.asarray(den, float)
     if len(n) < 2 or len(n) != len(d) or d.mean() == 0:
         return float("nan"), float("nan")
     r = n.mean() / d.mean()
     se = (n - r * d).std(ddof=1) / (np.sqrt(len(n)) * d.mean())
-    half = float(student_t.ppf(0.5 + level / 2, len(n) - 1) * se)
+    half = float(_t_quantile(len(n), level) * se)
     return float(r - half), float(r + half)

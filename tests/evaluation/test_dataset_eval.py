@@ -52,7 +52,6 @@ def test_table3_files_put_the_paper_beside_ours(processed, tmp_path):
     assert r"\begin{tabular}" in paths[2].read_text()
 
 
-
 def test_t_intervals_over_trials_and_of_a_ratio():
     from scipy.stats import t as student_t
 

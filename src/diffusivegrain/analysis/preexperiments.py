@@ -24,10 +24,12 @@ PAPER_FORE_AFT_RATIO = {int(g): float(v) for g, v in _FIG3["fore_aft_ratio"]["by
 PAPER_ROBOT_FORE_AFT_CM = {a: float(_FIG3["robot_fore_aft_cm"][a]) for a in ROBOT_ACTIONS}
 ACTIONS = tuple(ROBOT_ACTIONS)
 MATCH_GATE_MM = 300.0
+DIRECTION_LABELS = {"fore_aft": "fore-aft, neighbour down-slope", "lateral": "lateral",
+                    "fore_aft_up": "fore-aft, neighbour up-slope"}
 
 
 def _interval(lo: float, hi: float) -> list[float] | None:
-    """[lo, hi], or None where the bootstrap had nothing to resample (strict JSON)."""
+    """[lo, hi], or None where there is no interval (too few trials; strict JSON)."""
     return None if math.isnan(lo) or math.isnan(hi) else [lo, hi]
 
 
@@ -195,12 +197,11 @@ def table_markdown(spacing: dict, robot: dict, simulated: bool = True) -> str:
     ours = "ours (SIMULATED)" if simulated else "ours"
     dirs = list(spacing["directions"])
     gaps = sorted({float(g) for rows in spacing["directions"].values() for g in rows})
-    names = {"fore_aft": "fore-aft, neighbour down-slope", "lateral": "lateral", "fore_aft_up": "fore-aft, neighbour up-slope"}
     lines = [f"Reference obstacle's displacement over the lone obstacle's on the same terrains. Ours"
              f"{', SIMULATED' if simulated else ''}: ratio of means [95 % Student-t interval over the repeats] "
              f"(repeats); lone obstacle {spacing['lone_displacement_mm'] / 10:.2f} cm over {spacing['lone_n']} "
              "trials. Paper: its text.", "",
-             "| gap (cm) | " + " | ".join(f"{names.get(d, d)}, {ours}" for d in dirs) + " | fore-aft, paper |",
+             "| gap (cm) | " + " | ".join(f"{DIRECTION_LABELS.get(d, d)}, {ours}" for d in dirs) + " | fore-aft, paper |",
              "|" + "---|" * (len(dirs) + 2)]
     for g in gaps:
         cells = []
@@ -240,8 +241,7 @@ def figure(spacing: dict, robot: dict, path: Path, simulated: bool = True) -> No
         have = [g for g in gaps if rows[f"{g:g}"]["ratio"] is not None]
         ratio = [rows[f"{g:g}"]["ratio"] * 100 for g in have]
         err = _yerr([rows[f"{g:g}"]["ratio"] for g in have], [rows[f"{g:g}"].get("ratio_ci95") for g in have], 100)
-        label = {"fore_aft": "fore-aft, neighbour down-slope", "lateral": "lateral",
-                 "fore_aft_up": "fore-aft, neighbour up-slope"}[direction]
+        label = DIRECTION_LABELS[direction]
         line = ax.errorbar(have, ratio, yerr=err, fmt=style, capsize=3, label=f"{label}, ours (sim)")
         lost = [g for g in gaps if rows[f"{g:g}"]["ratio"] is None]
         if lost:
