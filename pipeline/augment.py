@@ -1,7 +1,6 @@
 """Stage augment: processed/robot.h5 -> processed/robot_augmented.h5 (params section ``augment``)."""
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -12,11 +11,11 @@ from diffusivegrain.tracking import stage_run
 from diffusivegrain.utils import require_inputs
 from diffusivegrain.utils.repo import reports_dir
 from diffusivegrain.utils.process import temp_files_removed_on_signal
+from diffusivegrain.utils.stage import run_stage, stage_parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--params", default="params.yaml")
+    ap = stage_parser(__doc__)
     ap.add_argument("--no-track", action="store_true")
     args = ap.parse_args(argv)
     params = load_params(args.params)
@@ -45,4 +44,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_stage("augment", main))

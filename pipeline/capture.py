@@ -1,19 +1,21 @@
 """Stage capture: run the paper's protocols on the rig chosen in params (sim by default) -> raw/."""
 from __future__ import annotations
 
-import argparse
 import sys
+from pathlib import Path
 
 from diffusivegrain.capture import build_plan, run_capture
 from diffusivegrain.capture.runner import capture_workers, orphaned_trials, prune_orphans
-from diffusivegrain.config import ParamsError, load_params
+from diffusivegrain.config import load_params
+from diffusivegrain.raw import load_manifest
+from diffusivegrain.raw.format import MANIFEST_FILE
 from diffusivegrain.rig.factory import rig_from_params
 from diffusivegrain.tracking import stage_run
+from diffusivegrain.utils.stage import run_stage, stage_parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--params", default="params.yaml")
+    ap = stage_parser(__doc__)
     ap.add_argument("--protocol", action="append", help="capture only these protocols (repeatable)")
     ap.add_argument("--no-progress", action="store_true")
     orphans = ap.add_mutually_exclusive_group()
@@ -37,6 +39,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     workers = capture_workers(params["capture"].get("workers", 1), rig.rig_type)
     raw_dir = params["capture"]["real_dir" if rig.rig_type == "real" else "raw_dir"]
+    if (Path(raw_dir) / MANIFEST_FILE).exists():
+        load_manifest(raw_dir)  # a damaged manifest stops here, before the MLflow run and the rig
     with stage_run("capture", params["size"], {"capture": params["capture"], "sim": params["sim"],
                                                "rig": params["rig"]}) as mlf:
         with rig:
@@ -57,7 +61,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except ParamsError as e:
-        sys.exit(f"capture: error: {e}")
+    sys.exit(run_stage("capture", main))

@@ -1,7 +1,6 @@
 """Stage convert: raw/ -> processed/{manipulator,robot,experiment}.h5 (params section ``convert``)."""
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import tempfile
@@ -9,9 +8,10 @@ from pathlib import Path
 
 from diffusivegrain.capture import build_plan
 from diffusivegrain.config import load_params
-from diffusivegrain.datasets import ConvertConfig, ConvertError, convert_dataset
+from diffusivegrain.datasets import ConvertConfig, convert_dataset
 from diffusivegrain.datasets.convert import DATASETS
 from diffusivegrain.datasets.figures import samples_figure
+from diffusivegrain.raw import load_manifest
 from diffusivegrain.reporting import paper_reference
 from diffusivegrain.tracking import stage_run
 from diffusivegrain.utils import require_inputs
@@ -19,11 +19,11 @@ from diffusivegrain.utils.atomic import write_json_atomic
 from diffusivegrain.utils.process import temp_files_removed_on_signal
 from diffusivegrain.utils.repo import reports_dir
 from diffusivegrain.vision.evaluate import goals_met
+from diffusivegrain.utils.stage import run_stage, stage_parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--params", default="params.yaml")
+    ap = stage_parser(__doc__)
     ap.add_argument("--skip-bad", action="store_true", help="skip bad trials and report them instead of failing")
     ap.add_argument("--no-track", action="store_true", help="no MLflow run")
     args = ap.parse_args(argv)
@@ -36,6 +36,8 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(p.get("out_dir", "processed"))
     report_path = reports_dir(params) / "convert_report.json"
     require_inputs("convert", {r / "manifest.json": "capture" for r in raw})
+    for r in raw:
+        load_manifest(r)  # a damaged manifest stops here, before the MLflow run
     plan = build_plan(params["capture"]) if params["capture"].get("protocols") else {}
     report = {"size": params["size"], "datasets": {},
               "data": "SIMULATED: poses read from simulated depth images, compared against the simulator's ground "
@@ -50,13 +52,14 @@ def main(argv: list[str] | None = None) -> int:
             s["goals_met"] = goals_met(s["pose_errors"], has_robot=DATASETS[name].kind == "robot",
                                        has_obstacles=DATASETS[name].has_obstacles)
             report["datasets"][name] = s
+            run_figures = r.run_figures()
             print(f"convert {name}: {r.n_trials} trials, {r.n_frames} frames, {r.n_samples} samples "
-                  f"{s['split_samples']}, {s['frames_per_s']} frames/s, skipped {len(r.skipped)}")
+                  f"{s['split_samples']}, {run_figures['frames_per_s']} frames/s, skipped {len(r.skipped)}")
             print(f"  pose errors vs sim ground truth: {json.dumps(s['pose_errors'])}")
             if mlf is not None:
                 mlf.log_metrics({f"{name}.n_samples": r.n_samples, f"{name}.n_frames": r.n_frames,
                                  f"{name}.n_trials": r.n_trials, f"{name}.skipped": len(r.skipped),
-                                 f"{name}.frames_per_s": s["frames_per_s"] or 0.0,
+                                 **{f"{name}.{k}": v for k, v in run_figures.items()},
                                  **{f"{name}.split.{k}": v for k, v in r.split_samples.items()},
                                  **{f"{name}.pose.{k}": float(v) for k, v in s["pose_errors"].items()
                                     if isinstance(v, (int, float))}})
@@ -67,18 +70,14 @@ def main(argv: list[str] | None = None) -> int:
         if mlf is not None:
             mlf.log_artifact(str(report_path))
 
-    try:
-        with temp_files_removed_on_signal():
-            if args.no_track:
-                run(None)
-            else:
-                with stage_run("convert", params["size"], {"convert": p}) as mlf:
-                    run(mlf)
-    except ConvertError as e:
-        print(f"convert: error: {e}", file=sys.stderr)
-        return 2
+    with temp_files_removed_on_signal():
+        if args.no_track:
+            run(None)
+        else:
+            with stage_run("convert", params["size"], {"convert": p}) as mlf:
+                run(mlf)
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_stage("convert", main))

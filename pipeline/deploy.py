@@ -2,6 +2,7 @@
 import sys
 
 from diffusivegrain.deploy import main
+from diffusivegrain.utils.stage import run_stage
 
 if __name__ == "__main__":
-    sys.exit(main(["--rig", "sim", *sys.argv[1:]]))
+    sys.exit(run_stage("deploy", main, ["--rig", "sim", *sys.argv[1:]]))

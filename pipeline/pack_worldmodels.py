@@ -8,10 +8,13 @@ from pathlib import Path
 
 from diffusivegrain.config import load_params
 from diffusivegrain.tracking import stage_run
+from diffusivegrain.utils.stage import run_stage, stage_parser
 from diffusivegrain.worldmodels.build import diffusivegrain_from_checkpoints
 
-if __name__ == "__main__":
-    params = load_params(sys.argv[1] if len(sys.argv) > 1 else "params.yaml")
+
+def main(argv: list[str] | None = None) -> int:
+    args = stage_parser(__doc__).parse_args(argv)
+    params = load_params(args.params)
     sec = params["pack_worldmodels"]
     env, robot = params["train_env"], params["train_robot"]
     model = diffusivegrain_from_checkpoints(Path(env["out_dir"]) / "model.pt", env["data"],
@@ -22,3 +25,8 @@ if __name__ == "__main__":
         mlf.log_dict(model.input_spec.to_dict(), "model/input_spec.json")
         mlf.log_artifact(str(out), "model")
     print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_stage("pack_worldmodels", main))

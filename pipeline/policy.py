@@ -5,7 +5,6 @@ Rollouts are raw trials under `policy.rollouts_dir`; tables, figures and per-tri
 """
 from __future__ import annotations
 
-import argparse
 import statistics
 import sys
 
@@ -14,11 +13,11 @@ from diffusivegrain.rig.factory import rig_from_params
 from diffusivegrain.tasks.policy import load_methods, run_policy_stage
 from diffusivegrain.tracking import stage_run
 from diffusivegrain.worldmodels.build import world_model_options
+from diffusivegrain.utils.stage import run_stage, stage_parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--params", default="params.yaml")
+    ap = stage_parser(__doc__)
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     params = load_params(args.params)
@@ -51,4 +50,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_stage("policy", main))

@@ -1,7 +1,7 @@
 """Stage preexperiments: paper Fig. 3 (right) from the pre-experiment trials' depth images."""
 from __future__ import annotations
 
-import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -14,37 +14,38 @@ from diffusivegrain.reporting import paper_reference
 from diffusivegrain.reporting.page import ratio_vs_gap_csv
 from diffusivegrain.tracking import stage_run
 from diffusivegrain.utils import require_inputs
-from diffusivegrain.utils.atomic import write_bytes_atomic, write_json_atomic
+from diffusivegrain.utils.atomic import staged_outputs
 from diffusivegrain.utils.repo import reports_dir
 from diffusivegrain.vision import TankGrid
+from diffusivegrain.utils.stage import run_stage, stage_parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--params", default="params.yaml")
+    ap = stage_parser(__doc__)
     args = ap.parse_args(argv)
     params = load_params(args.params)
     cfg = params["preexperiments"]
     raw = Path(params["capture"]["raw_dir"])
     require_inputs("preexperiments", {raw / "manifest.json": "capture"})
-    fig_path, metrics_path = reports_dir(params) / "fig3_pre_experiments.png", reports_dir(params) / "pre_experiments.json"
+    reports = reports_dir(params)
+    fig_path, metrics_path = reports / "fig3_pre_experiments.png", reports / "pre_experiments.json"
     manifest = load_manifest(raw)
     grid = TankGrid(int(cfg.get("analysis_px", 400)))
     simulated = manifest["rig"]["type"] == "sim"
+    ids = manifest["protocols"].get("pre_spacing")
+    spacing = spacing_table(spacing_displacements(raw, grid, ids),
+                            expected=params["capture"]["protocols"].get("pre_spacing"),
+                            missing=missing_trials(raw, "pre_spacing", ids))
+    robot = robot_state_changes(raw, grid, manifest["protocols"].get("pre_robot"))
+    out = {"data": "simulated" if simulated else "real", "spacing": spacing, "robot": robot,
+           "paper": {"fore_aft_ratio": {str(g): r for g, r in
+                                        paper_reference()["fig3"]["fore_aft_ratio"]["by_gap_cm"].items()}}}
+    with staged_outputs() as stage:  # the four land together or not at all
+        stage(metrics_path).write_text(json.dumps(out, indent=2, sort_keys=True) + "\n")
+        stage(reports / "fig3_ratio_vs_gap.csv").write_text(ratio_vs_gap_csv(spacing))
+        stage(reports / "fig3_pre_experiments.md").write_text(table_markdown(spacing, robot, simulated=simulated))
+        figure(spacing, robot, stage(fig_path), simulated=simulated)
     with stage_run("preexperiments", params["size"], {"preexperiments": cfg}) as mlf:
-        ids = manifest["protocols"].get("pre_spacing")
-        spacing = spacing_table(spacing_displacements(raw, grid, ids),
-                                expected=params["capture"]["protocols"].get("pre_spacing"),
-                                missing=missing_trials(raw, "pre_spacing", ids))
-        robot = robot_state_changes(raw, grid, manifest["protocols"].get("pre_robot"))
-        out = {"data": "simulated" if simulated else "real", "spacing": spacing, "robot": robot,
-               "paper": {"fore_aft_ratio": {str(g): r for g, r in
-                                            paper_reference()["fig3"]["fore_aft_ratio"]["by_gap_cm"].items()}}}
-        write_json_atomic(metrics_path, out)
-        write_bytes_atomic(reports_dir(params) / "fig3_ratio_vs_gap.csv", ratio_vs_gap_csv(spacing).encode())
-        write_bytes_atomic(reports_dir(params) / "fig3_pre_experiments.md",
-                           table_markdown(spacing, robot, simulated=simulated).encode())
-        figure(spacing, robot, fig_path, simulated=simulated)
         for direction, rows in spacing["directions"].items():
             for gap, row in rows.items():
                 if row["ratio"] is not None:
@@ -55,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         mlf.log_artifact(str(fig_path))
         mlf.log_artifact(str(metrics_path))
     for direction, rows in spacing["directions"].items():
-        print(direction, " ".join(f"{g}cm:" + ("MISSING" if r["ratio"] is None else f"{r['ratio']:.2f}")
+        print(direction, " ".join(f"{g}cm:" + ("no trials" if r["ratio"] is None else f"{r['ratio']:.2f}")
                                   for g, r in rows.items()))
     if spacing["missing_trials"]:
         print(f"preexperiments: {len(spacing['missing_trials'])} pre_spacing trial(s) listed in "
@@ -64,4 +65,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_stage("preexperiments", main))

@@ -1,25 +1,29 @@
 """Stage report: reports/<size>/README.md (every table and figure, beside the paper's) + summary.json."""
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 from diffusivegrain.config import load_params
+from diffusivegrain.raw import load_manifest
+from diffusivegrain.raw.format import MANIFEST_FILE
 from diffusivegrain.reporting.page import status, write_report
 from diffusivegrain.tracking import finish_pipeline_run, stage_run, stage_seconds
 from diffusivegrain.utils.repo import git_sha, reports_dir
+from diffusivegrain.utils.stage import run_stage, stage_parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--params", default="params.yaml")
+    ap = stage_parser(__doc__)
     ap.add_argument("--no-track", action="store_true", help="no MLflow run")
     args = ap.parse_args(argv)
     params = load_params(args.params)
     reports = reports_dir(params)
+    raw = Path(params["capture"]["raw_dir"])
+    if (raw / MANIFEST_FILE).exists():
+        load_manifest(raw)  # a damaged manifest stops here, before MLflow is read
     times = [] if args.no_track else stage_seconds()
-    summary = write_report(params, reports, Path(params["capture"]["raw_dir"]), git_sha(), times)
+    summary = write_report(params, reports, raw, git_sha(), times)
     missing = [f"{o.name} ({o.stage})" for o, ok in status(reports) if not ok]
     print(f"report: {reports / 'README.md'}; not produced: {', '.join(missing) or 'none'}")
     if not args.no_track:
@@ -32,4 +36,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_stage("report", main))

@@ -5,11 +5,18 @@ from pathlib import Path
 
 from diffusivegrain.config import load_params
 from diffusivegrain.training.stages import stage_main
+from diffusivegrain.utils.stage import run_stage, stage_parser
 from diffusivegrain.worldmodels.build import e2e_from_checkpoint
 
-if __name__ == "__main__":
-    path = sys.argv[1] if len(sys.argv) > 1 else "params.yaml"
-    stage_main("env", path, stage="train_e2e")
-    sec = load_params(path)["train_e2e"]
+
+def main(argv: list[str] | None = None) -> int:
+    args = stage_parser(__doc__).parse_args(argv)
+    stage_main("env", args.params, stage="train_e2e")
+    sec = load_params(args.params)["train_e2e"]
     out = e2e_from_checkpoint(Path(sec["out_dir"]) / "model.pt", sec["data"]).save(Path(sec["out_dir"]) / "e2e_diffusion.pt")
     print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_stage("train_e2e", main))

@@ -13,11 +13,15 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import json
 import runpy
 import sys
 from pathlib import Path
 from typing import Sequence
+
+from .utils.errors import ProjectError
+from .utils.stage import run_stage, stage_parser
 
 PIPELINE = Path(__file__).resolve().parents[2] / "pipeline"  # the checkout this package is installed from
 
@@ -54,14 +58,12 @@ def _run_module(command: str, module: str, args: Sequence[str]) -> int:
     if not hasattr(mod, "main"):
         print(f"diffusivegrain {command}: error: {module} has no main()", file=sys.stderr)
         return 2
-    return int(mod.main(list(args)) or 0)
+    return run_stage(f"diffusivegrain {command}", mod.main, args)
 
 
 def _predict_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
-        prog="diffusivegrain predict",
-        description="One height map and action -> the predicted next height map, the poses read from it "
-                    "by the vision module, and a figure.")
+    ap = stage_parser("One height map and action -> the predicted next height map, the poses read from it "
+                      "by the vision module, and a figure.", prog="diffusivegrain predict", params=False)
     ap.add_argument("--model", required=True, help="a trained predictor file, e.g. models/robot/model.pt")
     src = ap.add_mutually_exclusive_group(required=True)
     src.add_argument("--height", help=".npy (H, W) float height map in mm, at the model's resolution")
@@ -86,13 +88,13 @@ def predict(args: Sequence[str]) -> int:
     from .vision.poses import poses_from_height
 
     a = _predict_parser().parse_args(args)
+    model = load_predictor(a.model)
+    spec = model_input_spec(a.model)
     label = None
     if a.h5:
-        import h5py
+        from .datasets.h5io import open_h5, read_heights
 
-        from .datasets.h5io import read_heights
-
-        with h5py.File(a.h5, "r") as f:
+        with open_h5(a.h5) as f:
             n = f["samples/state_frame"].shape[0]
             if not 0 <= a.sample < n:
                 print(f"diffusivegrain predict: error: {a.h5}: --sample {a.sample} out of range 0..{n - 1}",
@@ -101,12 +103,14 @@ def predict(args: Sequence[str]) -> int:
             state = read_heights(f, int(f["samples/state_frame"][a.sample]))
             label = read_heights(f, int(f["samples/next_frame"][a.sample]))
             act = f["samples/action"][a.sample]
+        check_height_map(state, spec, model.normalizer.state_range_mm, f"{a.h5} sample {a.sample}")
     else:
-        state = np.load(a.height).astype(np.float32)
-        if state.ndim != 2:
-            print(f"diffusivegrain predict: error: {a.height}: expected an (H, W) height map, got {state.shape}",
-                  file=sys.stderr)
-            return 2
+        try:
+            state = np.load(a.height)
+        except (OSError, ValueError) as e:
+            raise PredictInputError(f"{a.height}: not a readable .npy height map ({e})") from None
+        check_height_map(state, spec, model.normalizer.state_range_mm, a.height)
+        state = state.astype(np.float32)
         if a.action in ROBOT_ACTIONS:
             kind = "robot"
         elif a.action in MANIPULATOR_LEG_GROUPS:
@@ -116,14 +120,12 @@ def predict(args: Sequence[str]) -> int:
                   f"{', '.join([*ROBOT_ACTIONS, *MANIPULATOR_LEG_GROUPS])}, got {a.action!r}", file=sys.stderr)
             return 2
         grid = TankGrid(state.shape[1], TANK_MM)
-        pose = tuple(float(v) for v in a.pose.split(",")) if a.pose else \
-            poses_from_height(state, grid.mm_per_px)["robot"]
+        pose = parse_pose(a.pose) if a.pose else poses_from_height(state, grid.mm_per_px)["robot"]
         if pose is None:
             print(f"diffusivegrain predict: error: {a.height}: no robot seen in the height map; give --pose",
                   file=sys.stderr)
             return 2
         act = action_image(grid, kind, pose, a.action)
-    model = load_predictor(a.model)
     mm_per_px = TANK_MM[0] / state.shape[1]
     s = torch.from_numpy(np.asarray(state, np.float32))[None, None]
     at = torch.from_numpy(np.asarray(act, np.float32) / 127.5 - 1.0)[None]
@@ -141,6 +143,56 @@ def predict(args: Sequence[str]) -> int:
     print(f"predict: {out.with_suffix('.npy')} ({nxt.shape[0]}x{nxt.shape[1]} mm), poses {out.with_suffix('.json')}: "
           f"robot {result['robot']}, {len(result['obstacles'])} obstacle(s); figure {out.with_suffix('.png')}")
     return 0
+
+
+class PredictInputError(ProjectError, ValueError):
+    """A height map given to ``diffusivegrain predict`` does not fit the model; names the file."""
+
+    hint = "give an (H, W) float .npy in mm at the model's resolution (docs: README, Predicting)"
+
+
+def model_input_spec(path: str | Path):
+    """The input spec a predictor file was trained on (files from before it was saved have none)."""
+    from .predictors.checkpoint import load_checkpoint
+    from .worldmodels.spec import InputSpec
+
+    d = load_checkpoint(path).get("input_spec")
+    return None if d is None else InputSpec.from_dict(d, str(path))
+
+
+def parse_pose(text: str) -> tuple[float, float, float]:
+    try:
+        pose = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        pose = ()
+    if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
+        raise PredictInputError(f"--pose {text!r}: expected x_mm,y_mm,phi_rad (three finite numbers)")
+    return pose
+
+
+def check_height_map(state, spec, state_range_mm: tuple[float, float], source: str) -> None:
+    """Refuse a height map the model cannot read: not (H, W), another size than the model's input
+    spec, non-finite values, or values far outside the model's trained range (another unit)."""
+    import numpy as np
+
+    if state.ndim != 2:
+        raise PredictInputError(f"{source}: expected an (H, W) height map, got shape {state.shape}")
+    if not np.issubdtype(state.dtype, np.number) or np.issubdtype(state.dtype, np.complexfloating):
+        raise PredictInputError(f"{source}: expected real heights in mm, got dtype {state.dtype}")
+    if spec is not None and tuple(state.shape) != tuple(spec.resolution):
+        raise PredictInputError(f"{source}: height map is {state.shape[0]}x{state.shape[1]} px, the model was "
+                                f"trained on {spec.resolution[0]}x{spec.resolution[1]} px")
+    bad = int(np.size(state) - np.isfinite(state).sum())
+    if bad:
+        raise PredictInputError(f"{source}: {bad} of {state.size} heights are NaN or infinite")
+    lo, hi = state_range_mm
+    span = hi - lo
+    zmin, zmax = float(state.min()), float(state.max())
+    if zmin < lo - span or zmax > hi + span:
+        raise PredictInputError(f"{source}: heights {zmin:g}..{zmax:g} are far outside the model's range "
+                                f"{lo:g}..{hi:g} mm (another unit?)")
+    if zmax - zmin < span * 1e-3 and max(abs(zmin), abs(zmax)) < 1.0 and zmax > zmin:
+        raise PredictInputError(f"{source}: heights span only {zmax - zmin:g} (metres? expected mm)")
 
 
 def _figure(state, act, nxt, label, path: Path) -> None:
@@ -171,7 +223,8 @@ COMMANDS = {
               lambda rest: _run_module("check", "diffusivegrain.rig.check", rest)),
     "capture": ("run the capture protocols on the rig of params.yaml (the capture stage)",
                 lambda rest: _run_script("capture", rest)),
-    "predict": ("one height map + action -> next height map, poses and a figure", predict),
+    "predict": ("one height map + action -> next height map, poses and a figure",
+                lambda rest: run_stage("diffusivegrain predict", predict, rest)),
     "deploy": ("run one task in closed loop on rig.type (the deploy stage's command)",
                lambda rest: _run_module("deploy", "diffusivegrain.deploy", rest)),
     "report": ("write reports/<size>/README.md and summary.json (the report stage)",

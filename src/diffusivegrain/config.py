@@ -17,11 +17,15 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .utils.errors import ProjectError
+
 PARAM_FILES = ("params.yaml", "params_stages.yaml", "params_sizes.yaml")
 
 
-class ParamsError(ValueError):
+class ParamsError(ProjectError, ValueError):
     """The params are malformed; the message names the file and the key path."""
+
+    hint = "fix that key in params_stages.yaml or params_sizes.yaml"
 
 
 def deep_merge(base: dict, override: dict) -> dict:
@@ -667,15 +671,23 @@ def load_params(path: str | Path = "params.yaml", size: str | None = None) -> di
         raise ParamsError(f"{origin.get('size', path)}: size {size!r} is not one of {sorted(sizes)} "
                           f"(defined in {origin.get('sizes', 'sizes')}); go back with: dvc exp run -S size=default")
     base = {k: v for k, v in raw.items() if k != "size"}
-    unknown = set(sizes[size]) - set(base)
-    if unknown:
-        raise ParamsError(f"{origin['sizes']}: sizes.{size} overrides section(s) {sorted(unknown)} "
-                          "that no params file defines")
-    merged = deep_merge(base, sizes[size])
-    merged["size"] = size
-    try:
-        Params.model_validate(merged)
-    except ValidationError as e:
-        files = ", ".join(sorted({str(origin[k].name) for k in origin}))
-        raise ParamsError(f"params ({files}, size {size}): {_describe(e)}") from None
+    files = ", ".join(sorted({str(origin[k].name) for k in origin}))
+    # Every value is checked, also one that the chosen size overrides or that only another size uses:
+    # the sections as written first, then each size's merge (the chosen one last, returned).
+    _check({**base, "size": size}, f"{', '.join(sorted({str(origin[k].name) for k in base}))}, before any size's overrides")
+    for name in sorted(sizes, key=lambda n: n == size):
+        unknown = set(sizes[name]) - set(base)
+        if unknown:
+            raise ParamsError(f"{origin['sizes']}: sizes.{name} overrides section(s) {sorted(unknown)} "
+                              "that no params file defines")
+        merged = deep_merge(base, sizes[name])
+        merged["size"] = name
+        _check(merged, f"{files}, size {name}")
     return merged
+
+
+def _check(values: dict, where: str) -> None:
+    try:
+        Params.model_validate(values)
+    except ValidationError as e:
+        raise ParamsError(f"params ({where}): {_describe(e)}") from None

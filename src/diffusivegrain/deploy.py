@@ -22,7 +22,6 @@ and summarised in one MLflow run.
 """
 from __future__ import annotations
 
-import argparse
 import contextlib
 import dataclasses
 import signal
@@ -110,10 +109,10 @@ def main(argv: list[str] | None = None) -> int:
     from .config import load_params
     from .rig.factory import rig_from_params
     from .tracking import stage_run
+    from .utils.stage import stage_parser
     from .worldmodels.build import world_model_options
 
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--params", default="params.yaml")
+    ap = stage_parser(__doc__)
     ap.add_argument("--rig", choices=("sim", "real"), help="override rig.type")
     args = ap.parse_args(argv)
     params = load_params(args.params)
@@ -138,4 +137,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from .utils.stage import run_stage
+
+    sys.exit(run_stage("deploy", main))

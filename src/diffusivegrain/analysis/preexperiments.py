@@ -207,9 +207,17 @@ def table_markdown(spacing: dict, robot: dict, simulated: bool = True) -> str:
         cells = []
         for d in dirs:
             row = spacing["directions"][d].get(f"{g:g}")
-            cells.append("-" if row is None else f"{_ci(row['ratio'], row.get('ratio_ci95'), 2)} ({row['n']})")
+            cells.append("-" if row is None else "no trials" if not row["n"]
+                         else f"{_ci(row['ratio'], row.get('ratio_ci95'), 2)} ({row['n']})")
         paper = PAPER_FORE_AFT_RATIO.get(int(g)) if float(g).is_integer() else None
         lines.append(f"| {g:g} | " + " | ".join(cells) + f" | {'-' if paper is None else f'{paper:.2f}'} |")
+    empty = [f"{DIRECTION_LABELS.get(d, d)} {g} cm" for d, rows in spacing["directions"].items()
+             for g, row in rows.items() if not row["n"]]
+    if empty or spacing.get("missing_trials"):
+        lines += ["", "Missing: " + "; ".join(
+            ([f"no trials at {', '.join(empty)}"] if empty else [])
+            + ([f"trial(s) listed in the manifest but not found: {', '.join(spacing['missing_trials'])}"]
+               if spacing.get("missing_trials") else [])) + "."]
     lines += ["", f"Robot state change per action. Ours{', SIMULATED' if simulated else ''}: mean of magnitudes "
               "[95 % Student-t interval over trials]. Paper: the authors' draft plot data (fore-aft only).", "",
               f"| action | fore-aft (mm), {ours} | fore-aft (mm), paper | ours / paper | lateral (mm), {ours} | "

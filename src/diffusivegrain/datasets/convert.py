@@ -31,6 +31,7 @@ from ..geometry import ACTION_IDS
 from ..utils.process import pool_worker_start
 from .action_image import ActionImageSpec, action_image
 from .h5io import HEIGHT_STEP_MM, MAX_OBSTACLES, SCHEMA_VERSION, H5Writer, encode_heights, temp_path
+from ..utils.errors import ProjectError
 
 @dataclass(frozen=True)
 class DatasetSpec:
@@ -44,8 +45,10 @@ DATASETS = {"manipulator": DatasetSpec("manipulator", True), "robot": DatasetSpe
             "experiment": DatasetSpec("robot", True), "spacing": DatasetSpec("manipulator", True, "pre_spacing")}
 
 
-class ConvertError(RuntimeError):
+class ConvertError(ProjectError, RuntimeError):
     """A trial cannot be converted; the message names the trial and the file."""
+
+    hint = "fix or recapture the trial, or rerun convert with --skip-bad to leave it out"
 
 
 @dataclass(frozen=True)
@@ -272,9 +275,13 @@ class ConvertResult:
         return {"dataset": self.dataset, "path": str(self.path), "n_trials": self.n_trials,
                 "heading_flags_all_frames": dict(self.heading_flags),
                 "n_frames": self.n_frames, "n_samples": self.n_samples, "split_samples": self.split_samples,
-                "split_trials": self.split_trials, "skipped": self.skipped, "seconds": round(self.seconds, 3),
-                "frames_per_s": round(self.n_frames / self.seconds, 2) if self.seconds else None,
-                "pose_errors": self.errors.summary(), "timing_s": {k: round(v, 3) for k, v in self.timing.items()}}
+                "split_trials": self.split_trials, "skipped": self.skipped, "pose_errors": self.errors.summary()}
+
+    def run_figures(self) -> dict[str, float]:
+        """This run's times and rate (for MLflow; never in the committed report, which a re-run must
+        not change)."""
+        return {"seconds": round(self.seconds, 3), "frames_per_s": round(self.n_frames / self.seconds, 2)
+                if self.seconds else 0.0, **{f"timing_s.{k}": round(v, 3) for k, v in self.timing.items()}}
 
 
 def trial_paths(raw_roots: str | Path | list, dataset: str) -> list[tuple[str, Path]]:

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import h5py
 import matplotlib
 
 matplotlib.use("Agg")
@@ -11,7 +10,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..utils.atomic import atomic_path  # noqa: E402
-from .h5io import SampleReader, read_heights  # noqa: E402
+from .h5io import SampleReader, open_h5, read_heights  # noqa: E402
 
 
 def _save(fig, path: Path) -> Path:
@@ -23,7 +22,7 @@ def _save(fig, path: Path) -> Path:
 
 def samples_figure(h5_path: str | Path, out: str | Path, n: int = 4) -> Path:
     """Rows: samples; columns: I_t (mm), A_t, I_{t+1} - I_t (mm), robot pixel set p_t."""
-    with h5py.File(h5_path, "r") as f:
+    with open_h5(h5_path) as f:
         N = f["samples/action_id"].shape[0]
         idx = np.unique(np.linspace(0, N - 1, min(n, N)).astype(int))
         lo, hi = f.attrs["state_range_mm"]

@@ -36,6 +36,7 @@ import numpy as np
 
 from ..utils.atomic import fsync_dir
 from ..utils.process import register_temp, unregister_temp
+from ..utils.errors import ProjectError
 
 SCHEMA_VERSION = 2
 MAX_OBSTACLES = 5
@@ -139,8 +140,8 @@ class H5Writer:
         chunks = (1, *shape) if image else (4096, *shape)
         self.ds[name] = self.f.create_dataset(
             name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=chunks, track_times=False,
-            # fletcher32: a damaged chunk fails to read, compressed or not
-            **({**comp, "shuffle": bool(comp) and np.dtype(dtype).itemsize > 1, "fletcher32": True} if image else {}))
+            # fletcher32 on every dataset: a damaged chunk fails to read, compressed or not
+            fletcher32=True, **({**comp, "shuffle": bool(comp) and np.dtype(dtype).itemsize > 1} if image else {}))
 
     def _append(self, group: str, cols: dict[str, np.ndarray]) -> None:
         for k, v in cols.items():
@@ -169,9 +170,9 @@ class H5Writer:
         for key in ("trial_id", "protocol", "split", "sha256"):
             vals = [str(t[key]).encode() for t in trials]
             width = max([len(v) for v in vals] + [1])
-            self.f.create_dataset(f"trials/{key}", data=np.array(vals, dtype=f"S{width}"), track_times=False)
+            write_checked(self.f, f"trials/{key}", np.array(vals, dtype=f"S{width}"))
         for name in ("train", "val", "test"):
-            self.f.create_dataset(f"splits/{name}", data=np.asarray(splits.get(name, []), np.int64), track_times=False)
+            write_checked(self.f, f"splits/{name}", np.asarray(splits.get(name, []), np.int64))
         for k, v in attrs.items():
             self.f.attrs[k] = json.dumps(v, sort_keys=True) if isinstance(v, (dict, list)) and not _numeric(v) else v
 
@@ -186,6 +187,13 @@ class H5Writer:
         else:
             self.tmp.unlink(missing_ok=True)
         unregister_temp(self.tmp)
+
+
+def write_checked(f: h5py.File, name: str, data: np.ndarray) -> h5py.Dataset:
+    """A whole 1-D dataset, chunked and fletcher32-checksummed (an empty one too)."""
+    rest = data.shape[1:]
+    return f.create_dataset(name, data=data, maxshape=(None, *rest), chunks=(max(len(data), 1), *rest),
+                            fletcher32=True, track_times=False)
 
 
 def _numeric(v) -> bool:
@@ -203,7 +211,7 @@ def read_attr(f: h5py.File, key: str):
     return v
 
 
-class H5ReadError(OSError):
+class H5ReadError(ProjectError, OSError):
     """A processed HDF5 file cannot be read; the message names the file, the dataset and the fix."""
 
 

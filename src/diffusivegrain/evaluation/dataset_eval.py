@@ -13,10 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
-import h5py
 import numpy as np
 
-from ..datasets.h5io import read_heights
+from ..datasets.h5io import open_h5, read_heights
 from ..geometry import ACTION_NAMES, ROBOT_ACTIONS
 from ..predictors.metrics import GATE_MM, MOVED_MM, track_obstacles
 from ..worldmodels.base import SystemState, WorldModel
@@ -39,7 +38,7 @@ def _pose(v: np.ndarray) -> np.ndarray | None:
 def load_samples(h5_path: str | Path, split: str | None, limit: int | None = None) -> list[EvalSample]:
     """Samples of ``split`` ("val" / "test" / None = all) of a converted robot HDF5 file."""
     out: list[EvalSample] = []
-    with h5py.File(h5_path, "r") as f:
+    with open_h5(h5_path) as f:
         idx = np.arange(f["samples/action_id"].shape[0]) if split is None else f[f"splits/{split}"][()]
         if limit is not None:
             idx = idx[:limit]

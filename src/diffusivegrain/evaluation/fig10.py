@@ -10,11 +10,10 @@ from __future__ import annotations
 from collections import defaultdict
 from pathlib import Path
 
-import h5py
 import numpy as np
 import torch
 
-from ..datasets.h5io import read_heights
+from ..datasets.h5io import open_h5, read_heights
 from ..predictors.metrics import GATE_MM, track_obstacles
 from ..raw import RawTrial
 from ..reporting import paper_reference
@@ -28,7 +27,7 @@ from ..predictors.poses import MOVE_SCALE_MM
 def spacing_samples(h5_path: str | Path, raw_root: str | Path) -> list[dict]:
     """Pair samples: image, action image, obstacles of I_t, their tracked labels, gap and direction."""
     out = []
-    with h5py.File(h5_path, "r") as f:
+    with open_h5(h5_path) as f:
         tids = [t.decode() for t in f["trials/trial_id"][()]]
         protos = [p.decode() for p in f["trials/protocol"][()]]
         labels = {i: RawTrial(Path(raw_root) / protos[i] / t).meta.get("labels", {}) for i, t in enumerate(tids)}

@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,7 @@ from .grain import GRAINConfig, GRAINPredictor
 from .normalizer import Normalizer
 from .pose_diffusion import PoseDiffusionConfig, PoseDiffusionPredictor
 from .robot_predictor import RobotPredictor, RobotPredictorConfig
+from ..utils.errors import ProjectError
 
 # Every trainable network by checkpoint ``kind``: (model class, config class). A new model is its
 # own file plus one entry here.
@@ -46,8 +48,10 @@ INFERENCE_FIELDS = frozenset({"diffusion.sampler", "diffusion.num_inference_step
 _EPOCH_RE = re.compile(r"^epoch_(\d+)\.pt$")
 
 
-class CheckpointError(ValueError):
+class CheckpointError(ProjectError, ValueError):
     """A checkpoint file is unreadable or malformed; names the file and field."""
+
+    hint = "restore the file (dvc checkout) or retrain it with its stage (dvc repro)"
 
     def __init__(self, path: str | os.PathLike, field: str, msg: str):
         self.path, self.field = str(path), field
@@ -138,13 +142,28 @@ def read_torch_dict(path: str | os.PathLike, required, error=None, missing: str 
     try:
         d = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as e:  # truncated / not a torch file
-        raise error(path, "<file>", f"unreadable ({type(e).__name__}: {e})") from e
+        raise error(path, "<file>", _unreadable(path, e)) from None
     if not isinstance(d, dict):
         raise error(path, "<root>", f"expected a dict, got {type(d).__name__}")
     for k in required:
         if k not in d:
             raise error(path, k, missing)
     return d
+
+
+def _unreadable(path: Path, e: Exception) -> str:
+    """Why torch could not read ``path``: a zip archive (torch's format) cut short reads
+    "truncated", anything else "not a torch file"."""
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        head = f.read(4)
+    if head == b"PK\x03\x04" and not zipfile.is_zipfile(path):
+        return f"truncated ({size} bytes; the archive's end is missing: an interrupted copy or write)"
+    if size == 0:
+        return "empty (0 bytes)"
+    if head[:2] != b"PK":
+        return f"not a torch model file ({size} bytes, starts with {head!r})"
+    return f"unreadable ({type(e).__name__}: {' '.join(str(e).split())})"
 
 
 def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> dict:

@@ -18,10 +18,13 @@ from typing import Any, Mapping
 
 import numpy as np
 import torch
+from ..utils.errors import ProjectError
 
 
-class NormalizerError(ValueError):
+class NormalizerError(ProjectError, ValueError):
     """A normaliser dict is malformed; the message names the field."""
+
+    hint = "rerun the stage that wrote the file (convert, or the model's training stage)"
 
 
 def _pair(d: Mapping[str, Any], key: str) -> tuple[float, float]:

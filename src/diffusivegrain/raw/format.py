@@ -7,6 +7,7 @@ from importlib import resources
 
 import fastjsonschema
 import jsonschema
+from ..utils.errors import ProjectError
 
 RAW_SCHEMA_VERSION = 1
 TRIAL_FILE = "trial.json"  # written last: its presence (in a non-hidden folder) marks the trial complete
@@ -19,8 +20,10 @@ MANIFEST_FILE = "manifest.json"
 INCOMPLETE_DIR = ".incomplete"
 
 
-class RawFormatError(ValueError):
+class RawFormatError(ProjectError, ValueError):
     """A raw trial breaks the format. The message names the trial folder and the file or field."""
+
+    hint = "restore it (dvc checkout) or recapture it (dvc repro capture); convert --skip-bad leaves a bad trial out"
 
 
 @lru_cache(maxsize=None)

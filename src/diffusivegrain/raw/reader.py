@@ -24,7 +24,7 @@ def _read_json(path: Path) -> dict:
         return json.loads(path.read_text())
     except FileNotFoundError:
         raise RawFormatError(f"{path}: missing") from None
-    except json.JSONDecodeError as e:
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise RawFormatError(f"{path}: not valid JSON ({e})") from None
 
 

@@ -116,7 +116,10 @@ def data_source(raw_dir: Path) -> str:
     manifest = raw_dir / "manifest.json"
     if not manifest.is_file():
         return f"unknown ({manifest} {MISSING})"
-    rig = json.loads(manifest.read_text()).get("rig", {}).get("type")
+    from ..raw import load_manifest
+
+    manifest_rig = load_manifest(raw_dir).get("rig")
+    rig = manifest_rig.get("type") if isinstance(manifest_rig, dict) else None
     return "SIMULATED" if rig == "sim" else "REAL" if rig == "real" else f"unknown (rig type {rig!r})"
 
 
@@ -207,7 +210,7 @@ def ratio_vs_gap_csv(spacing: dict) -> str:
     paper = {float(g): r for g, r in paper_reference()["fig3"]["fore_aft_ratio"]["by_gap_cm"].items()}
     lines = [",".join(["gap_cm", *dirs, "paper_fore_aft"])]
     for g in sorted({g for rows in dirs.values() for g in rows}):
-        cells = [f"{rows[g]:.4f}" if g in rows else "" for rows in dirs.values()]
+        cells = [f"{rows[g]:.4f}" if rows.get(g) is not None else "" for rows in dirs.values()]  # "": no trials
         lines.append(",".join([f"{g:g}", *cells, f"{paper[g]:g}" if g in paper else ""]))
     return "\n".join(lines) + "\n"
 

@@ -15,10 +15,13 @@ from typing import Any
 import numpy as np
 
 from .calibration import CameraCalibration
+from ..utils.errors import ProjectError
 
 
-class RigError(RuntimeError):
+class RigError(ProjectError, RuntimeError):
     """Base class for rig faults. The message names the device."""
+
+    hint = "check the device's cable and power and rig.real in params_stages.yaml (python -m diffusivegrain.rig.check)"
 
 
 class DeviceNotConnectedError(RigError):

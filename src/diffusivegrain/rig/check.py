@@ -8,7 +8,6 @@ Exit status 0 when every device is healthy, 1 otherwise. Missing devices are nam
 """
 from __future__ import annotations
 
-import argparse
 import sys
 
 from .errors import DeviceError
@@ -93,9 +92,10 @@ def run_check(rig_config: RealRigConfig | dict, transports: dict[str, SerialLike
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m diffusivegrain.rig.check", description=__doc__.splitlines()[0])
+    from ..utils.stage import stage_parser
+
+    ap = stage_parser(__doc__.splitlines()[0], prog="python -m diffusivegrain.rig.check")
     ap.add_argument("--emulate", action="store_true", help="check emulated devices behind ptys")
-    ap.add_argument("--params", default="params.yaml", help="params file with a rig.real section")
     args = ap.parse_args(argv)
     from ..config import load_params
 
@@ -120,4 +120,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from ..utils.stage import run_stage
+
+    sys.exit(run_stage("check", main))

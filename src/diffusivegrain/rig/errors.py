@@ -59,6 +59,8 @@ class CameraTimeoutError(DeviceError):
 class OperatorAbort(RigError):
     """The operator declined to start a trial."""
 
+    hint = ""
+
 
 GRBL_ALARMS = {
     1: "hard limit triggered", 2: "soft limit: target exceeds travel", 3: "reset while in motion",

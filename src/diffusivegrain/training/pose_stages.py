@@ -105,8 +105,9 @@ def train_part(stage: str, section: dict, part: str, size: str, track: bool) -> 
 
 
 def _attrs(path: Path) -> dict:
-    import h5py
-    with h5py.File(path, "r") as f:
+    from ..datasets.h5io import open_h5
+
+    with open_h5(path) as f:
         return {k: f.attrs[k] for k in ("state_range_mm", "delta_range_mm")}
 
 

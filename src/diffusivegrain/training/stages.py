@@ -28,7 +28,7 @@ import torch
 from torch.utils.data import Dataset
 
 from ..predictors.base import Predictor
-from ..predictors.checkpoint import build_predictor
+from ..predictors.checkpoint import build_predictor, read_torch_dict, write_torch_dict
 from ..predictors.diffusion import make_scheduler
 from ..predictors.figures import ENV_COLUMNS, ROBOT_COLUMNS, sample_figure
 from ..predictors.metrics import PosesFn, env_metrics, mean_displacement_per_action, robot_metrics
@@ -106,10 +106,12 @@ def run_key(predictor: Predictor, tcfg: TrainConfig, dataset_hash: str) -> str:
 def run_stage(kind: str, section: dict, size: str, train_ds: Dataset, val_ds: Dataset | None,
               normalizer: Normalizer, dataset_hash: str, poses_fn: PosesFn | None = None,
               mm_per_px: float | None = None, track: bool = True, params_to_log: dict | None = None,
-              stop_after_epochs: int | None = None, stage: str | None = None) -> dict[str, Any]:
+              stop_after_epochs: int | None = None, stage: str | None = None,
+              input_spec: dict | None = None) -> dict[str, Any]:
     """Build, train (resuming), evaluate and log one predictor. Returns the final metrics.
     ``stage``: the DVC stage it runs for (default: ``STAGES[kind]``; E2E-Diffusion trains an env
-    predictor in its own stage)."""
+    predictor in its own stage). ``input_spec`` (``InputSpec.to_dict()`` of the training data) is
+    saved in ``out_dir/model.pt``, so a user of the file can check their data against it."""
     if kind not in STAGES:
         raise ValueError(f"kind must be one of {sorted(STAGES)}, got {kind!r}")
     stage = stage or STAGES[kind]
@@ -156,8 +158,12 @@ def run_stage(kind: str, section: dict, size: str, train_ds: Dataset, val_ds: Da
                       stop_after_epochs=stop_after_epochs, dist_info=di)
         final = dict(history[-1]) if history else {}
         if di.is_main and history and int(final.get("epoch", 0)) == tcfg.epochs:
-            with atomic_path(out_dir / "model.pt") as tmp:
-                shutil.copyfile(run_dir / "model.pt", tmp)
+            if input_spec is None:
+                with atomic_path(out_dir / "model.pt") as tmp:
+                    shutil.copyfile(run_dir / "model.pt", tmp)
+            else:
+                ckpt = read_torch_dict(run_dir / "model.pt", ())
+                write_torch_dict(out_dir / "model.pt", {**ckpt, "input_spec": input_spec})
             for other in (out_dir / "checkpoints").iterdir():  # runs of other recipes / data
                 if other.is_dir() and other.name != key:
                     shutil.rmtree(other)
@@ -206,6 +212,7 @@ def stage_main(kind: str, params_path: str = "params.yaml", track: bool = True, 
     from ..datasets import DepthActionDataset
     from ..datasets.h5io import open_h5
     from ..predictors.checkpoint import files_hash
+    from ..worldmodels.spec import InputSpec
 
     params = load_params(params_path)
     stage = stage or STAGES[kind]
@@ -231,7 +238,7 @@ def stage_main(kind: str, params_path: str = "params.yaml", track: bool = True, 
 
     final = run_stage(kind, section, params["size"], split("train"), split("val"), normalizer, files_hash(paths),
                       poses_fn, mm_per_px, track=track, params_to_log={stage: section, "size": params["size"]},
-                      stage=stage)
+                      stage=stage, input_spec=InputSpec.from_h5(paths[0]).to_dict())
     from ..utils.repo import reports_dir
     write_json_atomic(reports_dir(params) / f"{stage}_metrics.json", final)  # declared in dvc.yaml
     print(json.dumps(final, indent=2, sort_keys=True))

@@ -6,7 +6,9 @@ import os
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
+
+from .process import register_temp, unregister_temp
 
 
 def current_umask() -> int:
@@ -51,3 +53,36 @@ def write_bytes_atomic(target: str | os.PathLike, data: bytes) -> None:
 
 def write_json_atomic(target: str | os.PathLike, obj, indent: int = 2) -> None:
     write_bytes_atomic(target, (json.dumps(obj, indent=indent, sort_keys=True) + "\n").encode())
+
+
+@contextmanager
+def staged_outputs() -> Iterator[Callable[[str | os.PathLike], Path]]:
+    """Several outputs that land together or not at all. ``stage(target)`` gives a temp path beside
+    ``target`` (same suffix, so writers that go by it still work) to write; when the block ends
+    without error every temp file is fsynced, then all are renamed onto their targets. On an error
+    or a signal they are removed, and the previous run's set stays whole."""
+    staged: list[tuple[Path, Path]] = []
+
+    def stage(target: str | os.PathLike) -> Path:
+        target = Path(target)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}", dir=target.parent)
+        os.fchmod(fd, 0o666 & ~current_umask())
+        os.close(fd)
+        staged.append((target, Path(tmp)))
+        register_temp(Path(tmp))
+        return Path(tmp)
+
+    try:
+        yield stage
+        for _, tmp in staged:
+            with open(tmp, "rb+") as f:
+                os.fsync(f.fileno())
+        for target, tmp in staged:
+            os.replace(tmp, target)
+        for folder in {target.parent for target, _ in staged}:
+            fsync_dir(folder)
+    finally:
+        for _, tmp in staged:
+            tmp.unlink(missing_ok=True)
+            unregister_temp(tmp)

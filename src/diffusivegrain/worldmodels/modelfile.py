@@ -22,14 +22,17 @@ from ..predictors.checkpoint import read_torch_dict, write_torch_dict
 from .base import WorldModel
 from .registry import get
 from .spec import InputSpec, InputSpecError
+from ..utils.errors import ProjectError
 
 FORMAT = "diffusivegrain-world-model"
 FORMAT_VERSION = 1
 REQUIRED = ("format", "format_version", "method", "input_spec", "config", "parts")
 
 
-class WorldModelFileError(ValueError):
+class WorldModelFileError(ProjectError, ValueError):
     """A world-model file is unreadable or malformed; names the file and field."""
+
+    hint = "restore the file (dvc checkout) or rebuild it with its stage (dvc repro)"
 
     def __init__(self, path: str | os.PathLike, field: str, msg: str):
         self.path, self.field = str(path), field

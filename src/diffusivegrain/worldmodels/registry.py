@@ -4,12 +4,13 @@ from __future__ import annotations
 from typing import Callable, TypeVar
 
 from .base import WorldModel
+from ..utils.errors import ProjectError
 
 _METHODS: dict[str, type[WorldModel]] = {}
 W = TypeVar("W", bound=type[WorldModel])
 
 
-class UnknownWorldModelError(KeyError):
+class UnknownWorldModelError(ProjectError, KeyError):
     def __str__(self) -> str:
         return str(self.args[0])
 

@@ -12,12 +12,15 @@ from typing import Any, Mapping
 
 from ..datasets.action_image import ActionImageSpec
 from ..vision.grid import TankGrid
+from ..utils.errors import ProjectError
 
 _ACTION_FIELDS = ("effective_length_mm", "width_mm", "ahead_mm")
 
 
-class InputSpecError(ValueError):
+class InputSpecError(ProjectError, ValueError):
     """Data or a model file does not match a model's input spec; names the source and field."""
+
+    hint = "give data of the model's spec, or a model trained at this size"
 
 
 @dataclass(frozen=True)
@@ -45,11 +48,9 @@ class InputSpec:
     @classmethod
     def from_h5(cls, path: str | Path) -> "InputSpec":
         """The spec of a converted (or augmented) HDF5 file, from its attributes."""
-        import h5py
+        from ..datasets.h5io import open_h5, read_attr
 
-        from ..datasets.h5io import read_attr
-
-        with h5py.File(path, "r") as f:
+        with open_h5(path) as f:
             try:
                 d = {k: read_attr(f, k) for k in ("resolution", "mm_per_px", "tank_mm", "action_image", "action_ids")}
             except KeyError as e:
