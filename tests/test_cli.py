@@ -135,3 +135,64 @@ def test_predict_from_a_processed_sample_shows_the_recorded_next_frame(tmp_path,
     assert np.load(out.with_suffix(".npy")).shape == (32, 32)
     assert cli.main(["predict", "--model", str(robot_model), "--h5", str(tmp_path / "experiment.h5"),
                      "--sample", "2", "--out", str(out)]) == 2
+
+
+@pytest.fixture
+def robot_model_32px(tmp_path):
+    """A predictor file that carries its input spec (32 px), as training writes it."""
+    from diffusivegrain.datasets.action_image import ActionImageSpec
+    from diffusivegrain.geometry import ACTION_IDS
+
+    torch.manual_seed(0)
+    norm = Normalizer((-40.0, 120.0), (-120.0, 120.0))
+    predictor = RobotPredictor(RobotPredictorConfig(UNetConfig(4, 1, 4, [1, 2], 1, 0.0, None)), norm)
+    spec = {"resolution": [32, 32], "mm_per_px": 600.0 / 32, "tank_mm": [600.0, 600.0],
+            "action_image": ActionImageSpec().to_dict(), "action_ids": dict(ACTION_IDS)}
+    return save_checkpoint(tmp_path / "model32.pt", predictor, "dataset-md5", 1, input_spec=spec)
+
+
+@pytest.mark.parametrize("height, message", [
+    (np.zeros((96, 96), np.float32), "height map is 96x96 px, the model was trained on 32x32 px"),
+    (np.full((32, 32), np.nan, np.float32), "1024 of 1024 heights are NaN or infinite"),
+    (np.where(np.arange(32 * 32).reshape(32, 32) % 7 == 0, 0.11, 0.0).astype(np.float32), "metres? expected mm"),
+    (np.full((32, 32), 5e4, np.float32), "far outside the model's range -40..120 mm"),
+])
+def test_predict_checks_the_height_map_before_it_runs(tmp_path, robot_model_32px, capsys, height, message):
+    """Wrong size, NaN, another unit: named as such, even without --pose (never "no robot seen")."""
+    np.save(tmp_path / "state.npy", height)
+    assert cli.main(["predict", "--model", str(robot_model_32px), "--height", str(tmp_path / "state.npy"),
+                     "--action", "AF", "--out", str(tmp_path / "pred")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"diffusivegrain predict: error: {tmp_path / 'state.npy'}: ") and message in err, err
+    assert len(err.splitlines()) == 1 and not (tmp_path / "pred.npy").exists()
+
+
+def test_predict_refuses_a_malformed_pose(tmp_path, robot_model_32px, capsys):
+    np.save(tmp_path / "state.npy", np.zeros((32, 32), np.float32))
+    assert cli.main(["predict", "--model", str(robot_model_32px), "--height", str(tmp_path / "state.npy"),
+                     "--action", "AF", "--pose", "300,nan"]) == 2
+    assert "--pose '300,nan': expected x_mm,y_mm,phi_rad" in capsys.readouterr().err
+
+
+def test_a_truncated_model_file_reads_truncated_in_one_line(tmp_path, robot_model, capsys):
+    robot_model.write_bytes(robot_model.read_bytes()[:2000])
+    np.save(tmp_path / "state.npy", np.zeros((32, 32), np.float32))
+    assert cli.main(["predict", "--model", str(robot_model), "--height", str(tmp_path / "state.npy"),
+                     "--action", "AF", "--pose", "1,2,3"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"diffusivegrain predict: error: {robot_model}: ") and "truncated (2000 bytes" in err
+    assert "Errno" not in err and len(err.splitlines()) == 1
+
+
+def test_deploy_on_a_real_rig_with_nothing_attached_is_one_line(tmp_path, monkeypatch, capsys):
+    """A device error from the rig reaches the user as one line naming the device, not a traceback."""
+    from diffusivegrain.rig.errors import DevicePortError
+
+    def no_camera(argv):
+        raise DevicePortError("RealSense camera", "serial 123", "no device connected")
+
+    monkeypatch.setitem(sys.modules, "diffusivegrain.deploy", types.SimpleNamespace(main=no_camera))
+    assert cli.main(["deploy", "--rig", "real"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("diffusivegrain deploy: error: RealSense camera on serial 123: no device connected (")
+    assert "rig.check" in err and len(err.splitlines()) == 1

@@ -160,3 +160,16 @@ def test_the_real_rig_section_is_checked_at_load(tmp_path, stages, path, value, 
     with pytest.raises(ParamsError) as e:
         load_params(_write(tmp_path, stages))
     assert message in str(e.value)
+
+
+def test_a_bad_value_that_the_size_override_replaces_is_still_named(tmp_path, stages):
+    """The sections are checked as written, before the size overrides: an invalid list that
+    sizes.smoke replaces is reported, with its key path, although smoke never uses it."""
+    stages["capture"]["protocols"]["pre_spacing"]["gaps_cm"] = [0, -2, "four"]
+    smoke = {"capture": {"protocols": {"pre_spacing": {"gaps_cm": [0, 2]}}}}
+    path = _write(tmp_path, stages, size="smoke", sizes={"sizes": {"paper": {}, "default": {}, "smoke": smoke}})
+    with pytest.raises(ParamsError) as e:
+        load_params(path)
+    msg = str(e.value)
+    assert "before the size overrides" in msg and "capture.protocols.pre_spacing.gaps_cm[1]" in msg, msg
+

@@ -176,7 +176,7 @@ def check_height_map(state, spec, state_range_mm: tuple[float, float], source: s
     import numpy as np
 
     if state.ndim != 2:
-        raise PredictInputError(f"{source}: expected an (H, W) height map, got shape {state.shape}")
+        raise PredictInputError(f"{source}: expected an (H, W) height map, got {state.shape}")
     if not np.issubdtype(state.dtype, np.number) or np.issubdtype(state.dtype, np.complexfloating):
         raise PredictInputError(f"{source}: expected real heights in mm, got dtype {state.dtype}")
     if spec is not None and tuple(state.shape) != tuple(spec.resolution):

@@ -672,17 +672,17 @@ def load_params(path: str | Path = "params.yaml", size: str | None = None) -> di
                           f"(defined in {origin.get('sizes', 'sizes')}); go back with: dvc exp run -S size=default")
     base = {k: v for k, v in raw.items() if k != "size"}
     files = ", ".join(sorted({str(origin[k].name) for k in origin}))
-    # Every value is checked, also one that the chosen size overrides or that only another size uses:
-    # the sections as written first, then each size's merge (the chosen one last, returned).
-    _check({**base, "size": size}, f"{', '.join(sorted({str(origin[k].name) for k in base}))}, before any size's overrides")
-    for name in sorted(sizes, key=lambda n: n == size):
-        unknown = set(sizes[name]) - set(base)
-        if unknown:
-            raise ParamsError(f"{origin['sizes']}: sizes.{name} overrides section(s) {sorted(unknown)} "
-                              "that no params file defines")
-        merged = deep_merge(base, sizes[name])
-        merged["size"] = name
-        _check(merged, f"{files}, size {name}")
+    # Every value is checked, also one that the size's overrides replace: the sections as written
+    # first, then the merge.
+    sections = ", ".join(sorted({str(origin[k].name) for k in base}))
+    _check({**base, "size": size}, f"{sections}, before the size overrides")
+    unknown = set(sizes[size]) - set(base)
+    if unknown:
+        raise ParamsError(f"{origin['sizes']}: sizes.{size} overrides section(s) {sorted(unknown)} "
+                          "that no params file defines")
+    merged = deep_merge(base, sizes[size])
+    merged["size"] = size
+    _check(merged, f"{files}, size {size}")
     return merged
 
 

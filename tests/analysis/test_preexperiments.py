@@ -109,3 +109,81 @@ def test_the_spacing_interval_widens_with_the_spread_of_the_repeats():
     assert th - tl < 0.02 < lh - ll
     one = spacing_table(lone[:1] + [SpacingResult("fore_aft", 0.0, 0, 20.0, None)])
     assert one["directions"]["fore_aft"]["0"]["ratio_ci95"] is None  # one repeat: no interval
+
+
+def test_a_missing_trial_is_named_and_its_row_says_no_trials(raw, tmp_path):
+    """One fore-aft 8 cm configuration gone, and a gap no trial was captured at: the table says
+    "no trials" in those cells and names the missing trial ids; the CSV leaves them empty."""
+    import shutil
+
+    from diffusivegrain.analysis.preexperiments import missing_trials, table_markdown
+    from diffusivegrain.raw import iter_trials, load_manifest
+    from diffusivegrain.reporting.page import ratio_vs_gap_csv
+
+    copy = tmp_path / "raw"
+    shutil.copytree(raw, copy)
+    gone = [t for t in iter_trials(copy, "pre_spacing") if t.meta["labels"]["direction"] == "fore_aft"
+            and t.meta["labels"]["gap_cm"] == 8.0]
+    for t in gone:
+        shutil.rmtree(t.path)
+    ids = load_manifest(copy)["protocols"]["pre_spacing"]
+    grid = TankGrid(200)
+    t = spacing_table(spacing_displacements(copy, grid, ids),
+                      expected={"repeats": 2, "gaps_cm": [0, 4, 8], "directions": ["fore_aft", "lateral"]},
+                      missing=missing_trials(copy, "pre_spacing", ids))
+    md = table_markdown(t, robot_state_changes(copy, grid))
+    row8 = next(line for line in md.splitlines() if line.startswith("| 8 |"))
+    row4 = next(line for line in md.splitlines() if line.startswith("| 4 |"))
+    assert "no trials" in row8.split("|")[2] and row4.count("no trials") == 2
+    assert all(g.trial_id in md for g in gone)
+    csv = ratio_vs_gap_csv(t).splitlines()
+    assert csv[0] == "gap_cm,fore_aft,lateral,paper_fore_aft"
+    assert next(line for line in csv if line.startswith("8,")).split(",")[1] == ""
+
+
+def test_the_stage_writes_its_four_outputs_together_or_not_at_all(raw, tmp_path, monkeypatch):
+    """pipeline/preexperiments.py with a trial removed: a failure while building the figure leaves the
+    previous run's JSON, CSV, table and figure as they were; the next run writes all four, the
+    missing configuration as "no trials"."""
+    import contextlib
+    import importlib.util
+    import shutil
+    from pathlib import Path
+
+    from diffusivegrain.raw import iter_trials
+
+    spec = importlib.util.spec_from_file_location(
+        "preexperiments_stage", Path(__file__).parents[2] / "pipeline" / "preexperiments.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    copy = tmp_path / "raw"
+    shutil.copytree(raw, copy)
+    params = {"size": "test", "preexperiments": {"analysis_px": 200},
+              "capture": {"raw_dir": str(copy), "protocols": {"pre_spacing": {
+                  "repeats": 2, "gaps_cm": [0, 8], "directions": ["fore_aft", "lateral"]}}}}
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(mod, "load_params", lambda path: params)
+    monkeypatch.setattr(mod, "stage_run", lambda *a, **k: contextlib.nullcontext(
+        type("NoRun", (), {"log_metric": lambda *a: None, "log_metrics": lambda *a: None,
+                           "log_artifact": lambda *a: None})()))
+    assert mod.main([]) == 0
+    reports = tmp_path / "reports" / "test"
+    names = ["fig3_pre_experiments.md", "fig3_pre_experiments.png", "fig3_ratio_vs_gap.csv", "pre_experiments.json"]
+    before = {n: (reports / n).read_bytes() for n in names}
+    for t in iter_trials(copy, "pre_spacing"):
+        if t.meta["labels"]["direction"] == "fore_aft" and t.meta["labels"]["gap_cm"] == 8.0:
+            shutil.rmtree(t.path)
+
+    def broken_figure(*a, **k):
+        raise RuntimeError("figure failed")
+
+    real_figure = mod.figure
+    monkeypatch.setattr(mod, "figure", broken_figure)
+    with pytest.raises(RuntimeError):
+        mod.main([])
+    assert sorted(p.name for p in reports.iterdir()) == names  # no temp files left
+    assert {n: (reports / n).read_bytes() for n in names} == before
+    monkeypatch.setattr(mod, "figure", real_figure)
+    assert mod.main([]) == 0
+    assert "no trials" in (reports / "fig3_pre_experiments.md").read_text()
+    assert all((reports / n).read_bytes() != before[n] for n in names)

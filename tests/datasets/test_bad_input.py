@@ -136,22 +136,30 @@ def _truncate_h5(p: Path) -> str:
     return "not a readable HDF5 file"
 
 
-def _corrupt_h5(p: Path) -> str:
-    """Overwrite the chunks of /frames/height: the file opens, the dataset does not read."""
+def _corrupt_h5(p: Path, name: str = "frames/height") -> str:
+    """Overwrite the chunks of dataset ``name``: the file opens, the dataset does not read."""
     import h5py
 
     with h5py.File(p, "r") as f:
-        ds = f["frames/height"]
+        ds = f[name]
         spans = [(ds.id.get_chunk_info(i).byte_offset, ds.id.get_chunk_info(i).size)
                  for i in range(ds.id.get_num_chunks())]
     b = bytearray(p.read_bytes())
     for off, n in spans:  # garbage (not all 0xff: Fletcher-32 of 0xffff words is 0xffffffff, itself all 0xff)
         b[off:off + n] = bytes((7 * i + 3) & 0xFF for i in range(n))
     p.write_bytes(bytes(b))
-    return "dataset 'frames/height'"
+    return f"dataset '{name}'"
 
 
-@pytest.mark.parametrize("damage", [_truncate_h5, _corrupt_h5])
+def _corrupt_poses(p: Path) -> str:
+    return _corrupt_h5(p, "frames/robot")
+
+
+def _corrupt_action_ids(p: Path) -> str:
+    return _corrupt_h5(p, "samples/action_id")
+
+
+@pytest.mark.parametrize("damage", [_truncate_h5, _corrupt_h5, _corrupt_poses, _corrupt_action_ids])
 def test_damaged_hdf5_names_file_dataset_and_fix(converted, tmp_path, damage):
     """What training (DepthActionDataset) and augment read: H5ReadError, never a bare h5py OSError."""
     from diffusivegrain.datasets import DepthActionDataset
@@ -170,6 +178,17 @@ def test_damaged_hdf5_names_file_dataset_and_fix(converted, tmp_path, damage):
     assert not (tmp_path / "aug.h5").exists() and not list(tmp_path.glob(".*.tmp"))
 
 
+def test_every_dataset_of_a_converted_file_is_checksummed(converted):
+    """Labels, indices, trials and splits too: damaged bytes anywhere fail to read, never pass as numbers."""
+    import h5py
+
+    names = []
+    with h5py.File(converted[0] / "robot.h5", "r") as f:
+        f.visititems(lambda name, obj: names.append(name) if isinstance(obj, h5py.Dataset) else None)
+        unchecked = [n for n in names if not f[n].fletcher32]
+    assert len(names) > 20 and unchecked == []
+
+
 def test_pipeline_exit_code_and_report(raw_copy, tmp_path, monkeypatch):
     """pipeline/convert.py: non-zero exit on a bad trial; --skip-bad writes the report."""
     import importlib.util
@@ -186,11 +205,19 @@ def test_pipeline_exit_code_and_report(raw_copy, tmp_path, monkeypatch):
     }
     pf = tmp_path / "params.yaml"
     pf.write_text(yaml.safe_dump(params))
-    assert mod.main(["--params", str(pf), "--no-track"]) == 2
+    from diffusivegrain.utils.stage import run_stage
+
+    assert run_stage("convert", mod.main, ["--params", str(pf), "--no-track"]) == 2
     assert not (tmp_path / "p" / "robot.h5").exists()
     assert mod.main(["--params", str(pf), "--no-track", "--skip-bad"]) == 0
-    rep = json.loads((tmp_path / "reports" / "smoke" / "convert_report.json").read_text())
+    report = tmp_path / "reports" / "smoke" / "convert_report.json"
+    rep = json.loads(report.read_text())
     assert len(rep["datasets"]["robot"]["skipped"]) == 1
+    # run-specific figures (times, rates) are not in the committed report: a re-run leaves it byte-identical
+    assert not {"seconds", "frames_per_s", "timing_s"} & set(rep["datasets"]["robot"])
+    first = report.read_bytes()
+    assert mod.main(["--params", str(pf), "--no-track", "--skip-bad"]) == 0
+    assert report.read_bytes() == first
 
 
 def test_convert_workers_exit_when_convert_is_killed(raw_root, tmp_path):

@@ -24,9 +24,14 @@ def test_entry_points_are_thin():
 
 def test_stage_main_smoke(tmp_path, monkeypatch):
     h5 = tmp_path / "robot.h5"
+    spec = {"resolution": [32, 32], "mm_per_px": 600.0 / 32, "tank_mm": [600.0, 600.0],
+            "action_image": {"effective_length_mm": 60.0, "width_mm": 10.0, "ahead_mm": 5.0},
+            "action_ids": {"AF": 5, "FP": 4}}
     with h5py.File(h5, "w") as f:
         for k, v in NORM.items():
             f.attrs[k] = v
+        for k, v in spec.items():  # the input spec, as convert writes it
+            f.attrs[k] = json.dumps(v) if isinstance(v, dict) else v
     mod = types.ModuleType("diffusivegrain.datasets")
     given = []
 
@@ -50,6 +55,8 @@ def test_stage_main_smoke(tmp_path, monkeypatch):
     assert final["epoch"] == 1 and np.isfinite(final["train_loss"])
     assert json.loads((tmp_path / "reports" / "smoke" / "train_robot_metrics.json").read_text())["epoch"] == 1
     p = load_predictor(tmp_path / "models" / "model.pt", map_location="cpu")
+    from diffusivegrain.predictors.checkpoint import load_checkpoint
+    assert load_checkpoint(tmp_path / "models" / "model.pt")["input_spec"] == spec  # predict checks data against it
     assert p.normalizer.state_range_mm == tuple(NORM["state_range_mm"])
     # the params' normaliser reaches the datasets and travels with the model
     assert p.normalizer.delta_compand_mm == 5.0 and [n.delta_compand_mm for n in given] == [5.0, 5.0]

@@ -30,3 +30,21 @@ def test_failed_write_leaves_target_and_no_temp(tmp_path):
             raise RuntimeError("interrupted")
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["report.json"]
+
+
+def test_staged_outputs_land_together_or_not_at_all(tmp_path):
+    from diffusivegrain.utils.atomic import staged_outputs
+
+    a, b = tmp_path / "a.json", tmp_path / "fig.png"
+    with staged_outputs() as stage:
+        stage(a).write_text("1")
+        tmp_b = stage(b)
+        assert tmp_b.suffix == ".png" and tmp_b.parent == tmp_path  # writers that go by the suffix still work
+        tmp_b.write_text("png 1")
+    assert a.read_text() == "1" and b.read_text() == "png 1"
+    with pytest.raises(RuntimeError):
+        with staged_outputs() as stage:
+            stage(a).write_text("2")
+            raise RuntimeError("the figure failed")
+    assert a.read_text() == "1" and b.read_text() == "png 1"  # the previous set, whole
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "fig.png"]

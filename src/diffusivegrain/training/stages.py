@@ -238,7 +238,7 @@ def stage_main(kind: str, params_path: str = "params.yaml", track: bool = True, 
 
     final = run_stage(kind, section, params["size"], split("train"), split("val"), normalizer, files_hash(paths),
                       poses_fn, mm_per_px, track=track, params_to_log={stage: section, "size": params["size"]},
-                      stage=stage, input_spec=InputSpec.from_h5(paths[0]).to_dict())
+                      stage=stage, input_spec=InputSpec.from_h5(paths[0]).to_dict() if "resolution" in attrs[0] else None)
     from ..utils.repo import reports_dir
     write_json_atomic(reports_dir(params) / f"{stage}_metrics.json", final)  # declared in dvc.yaml
     print(json.dumps(final, indent=2, sort_keys=True))
