@@ -7,6 +7,7 @@ from pathlib import Path
 from diffusivegrain.config import load_params
 from diffusivegrain.datasets.augment import AugmentConfig, augment_file
 from diffusivegrain.datasets.figures import augmentation_figure
+from diffusivegrain.datasets.h5io import open_h5
 from diffusivegrain.tracking import stage_run
 from diffusivegrain.utils import require_inputs
 from diffusivegrain.utils.repo import reports_dir
@@ -24,6 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     src, out = Path(p.get("source", "processed/robot.h5")), Path(p.get("out", "processed/robot_augmented.h5"))
     fig = reports_dir(params) / "fig_augmentation.png"
     require_inputs("augment", {src: "convert"})
+    open_h5(src).close()  # a damaged source stops here, before the MLflow run
 
     def run(mlf):
         s = augment_file(src, out, cfg)

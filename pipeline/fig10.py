@@ -5,7 +5,7 @@ import sys
 from diffusivegrain.config import load_params
 from diffusivegrain.evaluation.fig10 import errors_by_gap, fig10_figure, predict_fe, predict_grain, spacing_samples
 from diffusivegrain.tracking import stage_run
-from diffusivegrain.utils.atomic import staged_outputs
+from diffusivegrain.utils.atomic import json_text, staged_outputs
 from diffusivegrain.utils.repo import reports_dir
 from diffusivegrain.utils.stage import run_stage, stage_parser
 from diffusivegrain.worldmodels import load_world_model
@@ -25,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     metrics = {m: {d: {f"{g:g}cm": v for g, v in by.items()} for d, by in r.items()} for m, r in res.items()}
     with staged_outputs() as stage:  # the figure and its numbers land together or not at all
         fig10_figure(res, stage(out / "fig10_error_vs_gap.png"))
-        stage(out / "fig10_metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+        stage(out / "fig10_metrics.json").write_text(json_text(metrics))
     with stage_run("fig10", params["size"], params={"fig10": sec}) as mlf:
         for m, r in res.items():
             mlf.log_metrics({f"{m}.{d}.gap{g:g}cm": v for d, by in r.items() for g, v in by.items()})

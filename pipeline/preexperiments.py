@@ -1,7 +1,6 @@
 """Stage preexperiments: paper Fig. 3 (right) from the pre-experiment trials' depth images."""
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -14,7 +13,7 @@ from diffusivegrain.reporting import paper_reference
 from diffusivegrain.reporting.page import ratio_vs_gap_csv
 from diffusivegrain.tracking import stage_run
 from diffusivegrain.utils import require_inputs
-from diffusivegrain.utils.atomic import staged_outputs
+from diffusivegrain.utils.atomic import json_text, staged_outputs
 from diffusivegrain.utils.repo import reports_dir
 from diffusivegrain.vision import TankGrid
 from diffusivegrain.utils.stage import run_stage, stage_parser
@@ -41,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
            "paper": {"fore_aft_ratio": {str(g): r for g, r in
                                         paper_reference()["fig3"]["fore_aft_ratio"]["by_gap_cm"].items()}}}
     with staged_outputs() as stage:  # the four land together or not at all
-        stage(metrics_path).write_text(json.dumps(out, indent=2, sort_keys=True) + "\n")
+        stage(metrics_path).write_text(json_text(out))
         stage(reports / "fig3_ratio_vs_gap.csv").write_text(ratio_vs_gap_csv(spacing))
         stage(reports / "fig3_pre_experiments.md").write_text(table_markdown(spacing, robot, simulated=simulated))
         figure(spacing, robot, stage(fig_path), simulated=simulated)

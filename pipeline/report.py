@@ -5,9 +5,7 @@ import sys
 from pathlib import Path
 
 from diffusivegrain.config import load_params
-from diffusivegrain.raw import load_manifest
-from diffusivegrain.raw.format import MANIFEST_FILE
-from diffusivegrain.reporting.page import status, write_report
+from diffusivegrain.reporting.page import data_source, status, write_report
 from diffusivegrain.tracking import finish_pipeline_run, stage_run, stage_seconds
 from diffusivegrain.utils.repo import git_sha, reports_dir
 from diffusivegrain.utils.stage import run_stage, stage_parser
@@ -20,8 +18,7 @@ def main(argv: list[str] | None = None) -> int:
     params = load_params(args.params)
     reports = reports_dir(params)
     raw = Path(params["capture"]["raw_dir"])
-    if (raw / MANIFEST_FILE).exists():
-        load_manifest(raw)  # a damaged manifest stops here, before MLflow is read
+    data_source(raw)  # a damaged manifest stops here, before MLflow is read
     times = [] if args.no_track else stage_seconds()
     summary = write_report(params, reports, raw, git_sha(), times)
     missing = [f"{o.name} ({o.stage})" for o, ok in status(reports) if not ok]

@@ -166,11 +166,18 @@ def test_damaged_hdf5_names_file_dataset_and_fix(converted, tmp_path, damage):
     from diffusivegrain.datasets.augment import AugmentConfig, augment_file
     from diffusivegrain.datasets.h5io import H5ReadError
 
+    from diffusivegrain.training.pose_data import PoseDataset
+
     p = tmp_path / "robot.h5"
     shutil.copyfile(converted[0] / "robot.h5", p)
     what = damage(p)
-    for read in (lambda: DepthActionDataset(p, split=None)[0],
-                 lambda: augment_file(p, tmp_path / "aug.h5", AugmentConfig())):
+    readers = {"image dataset": lambda: DepthActionDataset(p, split=None)[0],
+               "augment": lambda: augment_file(p, tmp_path / "aug.h5", AugmentConfig()),
+               "pose dataset": lambda: PoseDataset(p, split=None, images=False)[0]}
+    # each reader of the damaged dataset (the image dataset reads no poses, augment no action ids,
+    # the pose dataset without images no heights)
+    skip = {_corrupt_h5: "pose dataset", _corrupt_poses: "image dataset", _corrupt_action_ids: "augment"}.get(damage)
+    for read in (r for name, r in readers.items() if name != skip):
         with pytest.raises(H5ReadError) as e:
             read()
         msg = str(e.value)

@@ -16,7 +16,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ..utils.atomic import write_json_atomic
+from ..utils.atomic import json_text, staged_outputs
 from ..utils.repo import reports_dir
 from ..worldmodels import InputSpec, get, load_world_model
 from ..worldmodels.build import world_model_options
@@ -63,7 +63,6 @@ def main(params: dict, track: bool = True) -> dict[str, Any]:
     test, info = evaluate_split(params, "test")
     diffs = paired_differences(info["scores"], n_boot=int(sec.get("n_boot", 2000)))
     note = f"{NOTE} {info['n_samples']} samples from {info['n_trials']} test trials; size {params['size']}."
-    paths = write_table3(out, test, diffs, note)
     ratio = {}
     if "diffusivegrain" in val and "no_change" in val:
         ratio = {"diffusivegrain_over_no_change_moved": val["diffusivegrain"]["obstacle_moved_cm"]
@@ -71,7 +70,9 @@ def main(params: dict, track: bool = True) -> dict[str, Any]:
     metrics = {"test": test, "test_paired_vs_diffusivegrain": diffs, "val": val, "val_ratio": ratio,
                "n_samples": {"test": info["n_samples"], "val": val_info["n_samples"]},
                "n_trials": {"test": info["n_trials"], "val": val_info["n_trials"]}}
-    write_json_atomic(out / "table3_metrics.json", _finite(metrics))
+    with staged_outputs() as stage:  # the table's three files and its numbers land together
+        paths = write_table3(out, test, diffs, note, stage=stage)
+        stage(out / "table3_metrics.json").write_text(json_text(_finite(metrics)))
     if track:
         from ..tracking import stage_run
         with stage_run("evaluate_dataset", params["size"], params={"evaluate_dataset": sec}) as mlf:

@@ -46,8 +46,9 @@ def paired_differences(scores: dict[str, MethodScores], reference: str = REFEREN
 
 
 def write_table3(out_dir: str | Path, summaries: dict[str, dict[str, float]], diffs: dict[str, dict[str, float]],
-                 note: str) -> list[Path]:
-    """``table3.md``, ``.csv`` and ``.tex`` in ``out_dir``; rows in ``summaries``' order."""
+                 note: str, stage=None) -> list[Path]:
+    """``table3.md``, ``.csv`` and ``.tex`` in ``out_dir``; rows in ``summaries``' order. ``stage``:
+    a ``utils.atomic.staged_outputs`` stager, to land them with the stage's other outputs."""
     out_dir = Path(out_dir)
     paper = {r["method"]: r for r in paper_reference()["table3"]["rows"]}
     cols = ["method", "obstacle_cm", "obstacle_std_cm", "obstacle_ci_lo_cm", "obstacle_ci_hi_cm", "obstacle_n",
@@ -99,5 +100,8 @@ def write_table3(out_dir: str | Path, summaries: dict[str, dict[str, float]], di
     md.append("")
     paths = [out_dir / "table3.md", out_dir / "table3.csv", out_dir / "table3.tex"]
     for p, text in zip(paths, ["\n".join(md), buf.getvalue(), "\n".join(tex)]):
-        write_bytes_atomic(p, text.encode())
+        if stage is None:
+            write_bytes_atomic(p, text.encode())
+        else:
+            stage(p).write_bytes(text.encode())
     return paths

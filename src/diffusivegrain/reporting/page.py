@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ..utils.atomic import atomic_path, write_bytes_atomic, write_json_atomic
+from ..utils.errors import ProjectError
 from . import paper_reference
 
 
@@ -111,14 +112,21 @@ def summary(reports: Path) -> dict[str, float | None]:
     return {h.key: read_headline(h, reports) for h in HEADLINES}
 
 
+class ReportInputError(ProjectError, ValueError):
+    """An input of the report page cannot be read; names the file."""
+
+    hint = "restore it (dvc checkout) or rerun the stage that writes it (dvc repro)"
+
+
 def data_source(raw_dir: Path) -> str:
     """SIMULATED or REAL, from the raw manifest's rig type."""
     manifest = raw_dir / "manifest.json"
     if not manifest.is_file():
         return f"unknown ({manifest} {MISSING})"
-    from ..raw import load_manifest
-
-    manifest_rig = load_manifest(raw_dir).get("rig")
+    try:
+        manifest_rig = json.loads(manifest.read_text()).get("rig")
+    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError) as e:
+        raise ReportInputError(f"{manifest}: not a valid raw manifest ({e})") from None
     rig = manifest_rig.get("type") if isinstance(manifest_rig, dict) else None
     return "SIMULATED" if rig == "sim" else "REAL" if rig == "real" else f"unknown (rig type {rig!r})"
 

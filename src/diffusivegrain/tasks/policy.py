@@ -93,7 +93,7 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
 
     ``log_batch(batch, records)``: called once per batch (one MLflow run each); ``missing``: methods
     without a world model file, named in the tables. Returns the summary."""
-    from ..utils.atomic import write_json_atomic
+    from ..utils.atomic import json_text, staged_outputs
     from ..utils.repo import reports_dir
     from .figures import filmstrip
     from .scoring import score_rollout
@@ -122,18 +122,20 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
     notes = tuple(f"not run, no world model file: {m}" for m in missing)
     notes += (f"success from the images; Wilson 95 % interval in brackets; MAE of the final state; "
               f"DiffusiveGRAIN plans with {pl['mode']} search, GRAIN greedily one step ahead",)
-    if t1:
-        files += write_table(table1_rows(t1), ["task", "method"], "Table 1: policy execution", out / "table1", notes)
-        strip = [paths[n][0] for n in paths if n.startswith("table1") and paths[n]]
-        files.append(filmstrip(strip, out / "fig_policy_filmstrips.png", int(p.get("filmstrip_panels", 5))))
-    if t2:
-        files += write_table(table2_rows(t2), ["slope_deg", "method"],
-                             "Table 2: out-of-distribution loco-manipulation with rocks", out / "table2",
-                             notes)
-        strip = [paths[n][0] for n in paths if n.startswith("table2") and paths[n]]
-        files.append(filmstrip(strip, out / "fig_ood_filmstrips.png", int(p.get("filmstrip_panels", 5))))
     summary = {name: {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summarise(rs).items()}
                for name, rs in records.items()}
-    write_json_atomic(out / "policy_trials.json", records)
-    write_json_atomic(out / "policy_metrics.json", summary)
+    with staged_outputs() as stage:  # tables, filmstrips and records land together or not at all
+        for records_of, table_rows, table, keys, title, fig in (
+                (t1, table1_rows, "table1", ["task", "method"], "Table 1: policy execution",
+                 "fig_policy_filmstrips.png"),
+                (t2, table2_rows, "table2", ["slope_deg", "method"],
+                 "Table 2: out-of-distribution loco-manipulation with rocks", "fig_ood_filmstrips.png")):
+            if not records_of:
+                continue
+            files += write_table(table_rows(records_of), keys, title, out / table, notes, stage=stage)
+            strip = [paths[n][0] for n in paths if n.startswith(table) and paths[n]]
+            filmstrip(strip, stage(out / fig), int(p.get("filmstrip_panels", 5)))
+            files.append(out / fig)
+        stage(out / "policy_trials.json").write_text(json_text(records))
+        stage(out / "policy_metrics.json").write_text(json_text(summary))
     return {"summary": summary, "files": [str(f) for f in files]}

@@ -100,8 +100,10 @@ COLUMNS = [("success (ours, Wilson 95 %)", _succ),
            ("GT check: success, MAE cm", lambda r: f"{_f(100 * r['gt_success'], 0)} %, {_pm(r['gt_mae_cm'], r['gt_mae_std_cm'])}")]
 
 
-def write_table(rows: list[dict], keys: list[str], title: str, out_stem: Path, notes: tuple[str, ...] = ()) -> list[Path]:
-    """``out_stem``.md / .csv / .tex, each written atomically; ``notes`` go under the title."""
+def write_table(rows: list[dict], keys: list[str], title: str, out_stem: Path, notes: tuple[str, ...] = (),
+                stage=None) -> list[Path]:
+    """``out_stem``.md / .csv / .tex, each written atomically; ``notes`` go under the title. ``stage``:
+    a ``utils.atomic.staged_outputs`` stager, to land them with the stage's other outputs."""
     heads = keys + [c for c, _ in COLUMNS]
     cells = [[str(r[k]) for k in keys] + [fn(r) for _, fn in COLUMNS] for r in rows]
     md = [f"# {title}", "", f"**{BANNER}**", "", *[f"- {n}" for n in notes], *([""] if notes else []),
@@ -122,6 +124,9 @@ def write_table(rows: list[dict], keys: list[str], title: str, out_stem: Path, n
     paths = []
     for ext, text in ((".md", "\n".join(md) + "\n"), (".csv", buf.getvalue()), (".tex", "\n".join(tex) + "\n")):
         p = out_stem.with_suffix(ext)
-        write_bytes_atomic(p, text.encode())
+        if stage is None:
+            write_bytes_atomic(p, text.encode())
+        else:
+            stage(p).write_bytes(text.encode())
         paths.append(p)
     return paths

@@ -51,8 +51,13 @@ def write_bytes_atomic(target: str | os.PathLike, data: bytes) -> None:
         tmp.write_bytes(data)
 
 
+def json_text(obj, indent: int = 2) -> str:
+    """The project's JSON file text: sorted keys, a final newline."""
+    return json.dumps(obj, indent=indent, sort_keys=True) + "\n"
+
+
 def write_json_atomic(target: str | os.PathLike, obj, indent: int = 2) -> None:
-    write_bytes_atomic(target, (json.dumps(obj, indent=indent, sort_keys=True) + "\n").encode())
+    write_bytes_atomic(target, json_text(obj, indent).encode())
 
 
 @contextmanager

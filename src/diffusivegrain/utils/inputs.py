@@ -17,15 +17,9 @@ def require_inputs(stage: str, inputs: dict[str | os.PathLike, str]) -> None:
     """Raise ``MissingInputError`` unless every path exists (a file: non-empty).
 
     ``inputs`` maps each path to the stage that produces it, e.g. ``{"processed/robot.h5": "convert"}``.
-    An HDF5 input is opened as well, so a damaged one stops the stage here, before it opens an
-    MLflow run (``H5ReadError`` naming the file).
     """
     for path, producer in inputs.items():
         p = Path(path)
         problem = "not found" if not p.exists() else "is empty" if p.is_file() and p.stat().st_size == 0 else ""
         if problem:
             raise MissingInputError(f"{stage}: error: {p} {problem} (run `dvc repro {producer}` first)")
-        if p.suffix == ".h5":
-            from ..datasets.h5io import open_h5
-
-            open_h5(p).close()
