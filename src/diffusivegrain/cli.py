@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import math
 import json
+import math
 import runpy
 import sys
 from pathlib import Path

@@ -211,6 +211,20 @@ def read_attr(f: h5py.File, key: str):
     return v
 
 
+INPUT_SPEC_ATTRS = ("resolution", "mm_per_px", "tank_mm", "action_image", "action_ids")
+
+
+def input_spec_attrs(f: h5py.File) -> dict[str, Any] | None:
+    """The input-spec attributes of a converted or augmented file as plain Python values (what a
+    model file saves; ``worldmodels.InputSpec.from_dict`` reads them), or None if it has none."""
+    if not all(k in f.attrs for k in INPUT_SPEC_ATTRS):
+        return None
+    d = {k: read_attr(f, k) for k in INPUT_SPEC_ATTRS}
+    return {"resolution": [int(v) for v in d["resolution"]], "mm_per_px": float(d["mm_per_px"]),
+            "tank_mm": [float(v) for v in d["tank_mm"]], "action_image": dict(d["action_image"]),
+            "action_ids": {str(k): int(v) for k, v in dict(d["action_ids"]).items()}}
+
+
 class H5ReadError(ProjectError, OSError):
     """A processed HDF5 file cannot be read; the message names the file, the dataset and the fix."""
 

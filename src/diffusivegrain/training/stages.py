@@ -210,9 +210,8 @@ def stage_main(kind: str, params_path: str = "params.yaml", track: bool = True, 
 
     from ..config import load_params
     from ..datasets import DepthActionDataset
-    from ..datasets.h5io import open_h5
+    from ..datasets.h5io import input_spec_attrs, open_h5
     from ..predictors.checkpoint import files_hash
-    from ..worldmodels.spec import InputSpec
 
     params = load_params(params_path)
     stage = stage or STAGES[kind]
@@ -222,6 +221,8 @@ def stage_main(kind: str, params_path: str = "params.yaml", track: bool = True, 
     for path in paths:
         with open_h5(path) as f:
             attrs.append({k: f.attrs[k] for k in f.attrs})
+            if path == paths[0]:
+                spec = input_spec_attrs(f)  # saved in model.pt: what the model takes
     for path, a in zip(paths[1:], attrs[1:]):
         for k in ("resolution", "mm_per_px", "tank_mm", "state_range_mm", "delta_range_mm"):
             if not np.array_equal(np.asarray(a[k]), np.asarray(attrs[0][k])):
@@ -238,7 +239,7 @@ def stage_main(kind: str, params_path: str = "params.yaml", track: bool = True, 
 
     final = run_stage(kind, section, params["size"], split("train"), split("val"), normalizer, files_hash(paths),
                       poses_fn, mm_per_px, track=track, params_to_log={stage: section, "size": params["size"]},
-                      stage=stage, input_spec=InputSpec.from_h5(paths[0]).to_dict() if "resolution" in attrs[0] else None)
+                      stage=stage, input_spec=spec)
     from ..utils.repo import reports_dir
     write_json_atomic(reports_dir(params) / f"{stage}_metrics.json", final)  # declared in dvc.yaml
     print(json.dumps(final, indent=2, sort_keys=True))

@@ -48,13 +48,13 @@ class InputSpec:
     @classmethod
     def from_h5(cls, path: str | Path) -> "InputSpec":
         """The spec of a converted (or augmented) HDF5 file, from its attributes."""
-        from ..datasets.h5io import open_h5, read_attr
+        from ..datasets.h5io import INPUT_SPEC_ATTRS, input_spec_attrs, open_h5
 
         with open_h5(path) as f:
-            try:
-                d = {k: read_attr(f, k) for k in ("resolution", "mm_per_px", "tank_mm", "action_image", "action_ids")}
-            except KeyError as e:
-                raise InputSpecError(f"{path}: attribute {e} is missing") from None
+            d = input_spec_attrs(f)
+            if d is None:
+                missing = [k for k in INPUT_SPEC_ATTRS if k not in f.attrs]
+                raise InputSpecError(f"{path}: attribute(s) {missing} missing")
         return cls.from_dict(d, str(path))
 
     def to_dict(self) -> dict[str, Any]:
