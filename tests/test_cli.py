@@ -196,3 +196,10 @@ def test_deploy_on_a_real_rig_with_nothing_attached_is_one_line(tmp_path, monkey
     err = capsys.readouterr().err.strip()
     assert err.startswith("diffusivegrain deploy: error: RealSense camera on serial 123: no device connected (")
     assert "rig.check" in err and len(err.splitlines()) == 1
+
+
+def test_the_readme_stage_section_names_the_shared_flags():
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Pipeline (`dvc.yaml`)"):text.index("### Where each figure and table is")]
+    for flag in ("--params", "--debug", "DIFFUSIVEGRAIN_DEBUG", "--skip-bad"):
+        assert flag in section, flag

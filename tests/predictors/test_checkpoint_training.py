@@ -211,3 +211,16 @@ def test_the_same_checkpoint_gives_the_same_bytes(tmp_path):
     b = write_torch_dict(tmp_path / "b" / "model.pt", obj)
     assert a.read_bytes() == b.read_bytes()
     assert torch.equal(torch.load(a, weights_only=True)["model"]["w"], obj["model"]["w"])
+
+
+@pytest.mark.parametrize("cut, says", [(0.5, "truncated ("), (0.02, "truncated ("), (0.0, "empty (0 bytes)")])
+def test_a_cut_short_model_file_reads_truncated(tmp_path, cut, says):
+    """An interrupted copy: "truncated", with the file and the field, never an OSError errno."""
+    from diffusivegrain.predictors.checkpoint import CheckpointError, read_torch_dict, write_torch_dict
+
+    path = write_torch_dict(tmp_path / "model.pt", {"w": torch.zeros(4096)})
+    data = path.read_bytes()
+    path.write_bytes(data[: int(len(data) * cut)])
+    with pytest.raises(CheckpointError) as e:
+        read_torch_dict(path, ("w",))
+    assert str(e.value).startswith(f"{path}: field '<file>': {says}") and "Errno" not in str(e.value)
