@@ -54,7 +54,7 @@ def test_checkpoint_mismatch_errors(tmp_path):
     with pytest.raises(CheckpointConfigError, match=r"bad\.pt: field 'model\..*\.shape'"):
         load_predictor(tmp_path / "bad.pt", map_location="cpu")
     (tmp_path / "trunc.pt").write_bytes(path.read_bytes()[:100])
-    with pytest.raises(CheckpointError, match=r"trunc\.pt: field '<file>': unreadable"):
+    with pytest.raises(CheckpointError, match=r"trunc\.pt: field '<file>': truncated \(100 bytes"):
         load_checkpoint(tmp_path / "trunc.pt")
     del ck["normalizer"]
     torch.save(ck, tmp_path / "nonorm.pt")
