@@ -15,7 +15,7 @@ from diffusivegrain.raw import load_manifest
 from diffusivegrain.reporting import paper_reference
 from diffusivegrain.tracking import stage_run
 from diffusivegrain.utils import require_inputs
-from diffusivegrain.utils.atomic import write_json_atomic
+from diffusivegrain.utils.atomic import json_text, staged_outputs
 from diffusivegrain.utils.process import temp_files_removed_on_signal
 from diffusivegrain.utils.repo import reports_dir
 from diffusivegrain.vision.evaluate import goals_met
@@ -44,10 +44,12 @@ def main(argv: list[str] | None = None) -> int:
                       "truth (settled frames only); the paper reports no pose-error figures",
               "paper_data": paper_reference()["data"]}
 
-    def run(mlf):
+    def run(mlf, stage):
         for name in p.get("datasets", ["manipulator", "robot", "experiment"]):
-            r = convert_dataset(raw, out / f"{name}.h5", name, cfg, size=params["size"], progress=True)
-            s = r.summary()
+            target = out / f"{name}.h5"
+            built = stage(target)  # renamed onto target with the others once every dataset is built
+            r = convert_dataset(raw, built, name, cfg, size=params["size"], progress=True)
+            s = {**r.summary(), "path": str(target)}
             s["planned_trials"] = len(plan[name]) if name in plan else None  # more than n_trials: a subset
             s["goals_met"] = goals_met(s["pose_errors"], has_robot=DATASETS[name].kind == "robot",
                                        has_obstacles=DATASETS[name].has_obstacles)
@@ -64,18 +66,20 @@ def main(argv: list[str] | None = None) -> int:
                                  **{f"{name}.pose.{k}": float(v) for k, v in s["pose_errors"].items()
                                     if isinstance(v, (int, float))}})
                 with tempfile.TemporaryDirectory() as tmp:
-                    fig = samples_figure(out / f"{name}.h5", Path(tmp) / f"{name}_samples.png")
+                    fig = samples_figure(built, Path(tmp) / f"{name}_samples.png")
                     mlf.log_artifact(str(fig), artifact_path="samples")
-        write_json_atomic(report_path, report)
-        if mlf is not None:
-            mlf.log_artifact(str(report_path))
+        stage(report_path).write_text(json_text(report))
 
+    # the HDF5 files and the report land together or not at all
     with temp_files_removed_on_signal():
         if args.no_track:
-            run(None)
+            with staged_outputs() as stage:
+                run(None, stage)
         else:
             with stage_run("convert", params["size"], {"convert": p}) as mlf:
-                run(mlf)
+                with staged_outputs() as stage:
+                    run(mlf, stage)
+                mlf.log_artifact(str(report_path))
     return 0
 
 

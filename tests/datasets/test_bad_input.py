@@ -227,6 +227,33 @@ def test_pipeline_exit_code_and_report(raw_copy, tmp_path, monkeypatch):
     assert report.read_bytes() == first
 
 
+def test_convert_writes_its_files_together_or_not_at_all(raw_copy, tmp_path, monkeypatch):
+    """The manipulator file converts, then a bad robot trial stops the stage: the previous run's
+    files and report stay exactly as they were (none of the new ones is put in place)."""
+    import importlib.util
+
+    from diffusivegrain.utils.stage import run_stage
+
+    spec = importlib.util.spec_from_file_location("pconvert2", Path(__file__).parents[2] / "pipeline" / "convert.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    monkeypatch.chdir(tmp_path)
+    params = {"size": "smoke", "sizes": {"smoke": {}, "default": {}, "paper": {}},
+              "capture": {"raw_dir": str(raw_copy)},
+              "convert": {"out_dir": str(tmp_path / "p"), "resolution": 32, "workers": 1,
+                          "datasets": ["manipulator", "robot"]}}
+    pf = tmp_path / "params.yaml"
+    pf.write_text(yaml.safe_dump(params))
+    assert mod.main(["--params", str(pf), "--no-track"]) == 0
+    outputs = [tmp_path / "p" / "manipulator.h5", tmp_path / "p" / "robot.h5",
+               tmp_path / "reports" / "smoke" / "convert_report.json"]
+    before = {o: o.stat().st_mtime_ns for o in outputs}
+    _truncated(_trial(raw_copy))
+    assert run_stage("convert", mod.main, ["--params", str(pf), "--no-track"]) == 2
+    assert {o: o.stat().st_mtime_ns for o in outputs} == before
+    assert sorted(f.name for f in (tmp_path / "p").iterdir()) == ["manipulator.h5", "robot.h5"]  # no temp files
+
+
 def test_convert_workers_exit_when_convert_is_killed(raw_root, tmp_path):
     """kill -9 of convert: its pool workers exit too (they would otherwise live on as orphans)."""
     import os
