@@ -1,5 +1,9 @@
 # Pipeline stages. Params: params.yaml (size), params_stages.yaml (sections), params_sizes.yaml (per-size).
 # Outputs with persist: true resume in place (raw trials, training checkpoints).
+# Every output lies in its size's folder (raw/${size}, processed/${size}, models/${size}, rollouts/${size},
+# deploy_runs/${size}, reports/${size}), and every stage ends with a one-item matrix over the size, so
+# dvc.lock keeps one entry per stage and size (capture@default, capture@smoke, ...): switching back to a
+# size whose entries still match its code, params and outputs runs nothing.
 stages:
   capture:
     cmd: python pipeline/capture.py
@@ -24,8 +28,11 @@ stages:
       - sizes.${size}.sim
       - sizes.${size}.capture
     outs:
-    - raw:
+    - raw/${size}:
         persist: true
+    matrix:
+      size:
+      - ${size}
   preexperiments:
     cmd: python pipeline/preexperiments.py
     deps:
@@ -41,7 +48,7 @@ stages:
     - src/diffusivegrain/tracking.py
     - src/diffusivegrain/utils
     - src/diffusivegrain/vision
-    - raw
+    - raw/${size}
     params:
     - size
     - params_stages.yaml:
@@ -55,6 +62,9 @@ stages:
         cache: false
     - reports/${size}/fig3_pre_experiments.md:
         cache: false
+    matrix:
+      size:
+      - ${size}
   convert:
     cmd: python pipeline/convert.py
     deps:
@@ -71,7 +81,7 @@ stages:
     - src/diffusivegrain/capture
     - src/diffusivegrain/sim
     - src/diffusivegrain/reporting
-    - raw
+    - raw/${size}
     - raw_real
     params:
     - params_stages.yaml:
@@ -79,12 +89,15 @@ stages:
     - params_sizes.yaml:
       - sizes.${size}.convert
     outs:
-    - processed/manipulator.h5
-    - processed/robot.h5
-    - processed/experiment.h5
-    - processed/spacing.h5
+    - processed/${size}/manipulator.h5
+    - processed/${size}/robot.h5
+    - processed/${size}/experiment.h5
+    - processed/${size}/spacing.h5
     - reports/${size}/convert_report.json:
         cache: false
+    matrix:
+      size:
+      - ${size}
   augment:
     cmd: python pipeline/augment.py
     deps:
@@ -98,16 +111,19 @@ stages:
     - src/diffusivegrain/tracking.py
     - src/diffusivegrain/utils
     - src/diffusivegrain/vision
-    - processed/robot.h5
+    - processed/${size}/robot.h5
     params:
     - params_stages.yaml:
       - augment
     - params_sizes.yaml:
       - sizes.${size}.augment
     outs:
-    - processed/robot_augmented.h5
+    - processed/${size}/robot_augmented.h5
     - reports/${size}/fig_augmentation.png:
         cache: false
+    matrix:
+      size:
+      - ${size}
   train_env:
     cmd: python pipeline/train_env.py
     deps:
@@ -123,17 +139,20 @@ stages:
     - src/diffusivegrain/training
     - src/diffusivegrain/utils
     - src/diffusivegrain/vision
-    - processed/manipulator.h5
+    - processed/${size}/manipulator.h5
     params:
     - params_stages.yaml:
       - train_env
     - params_sizes.yaml:
       - sizes.${size}.train_env
     outs:
-    - models/env:
+    - models/${size}/env:
         persist: true
     - reports/${size}/train_env_metrics.json:
         cache: false
+    matrix:
+      size:
+      - ${size}
   train_robot:
     cmd: python pipeline/train_robot.py
     deps:
@@ -149,18 +168,21 @@ stages:
     - src/diffusivegrain/training
     - src/diffusivegrain/utils
     - src/diffusivegrain/vision
-    - processed/robot_augmented.h5
-    - processed/robot.h5
+    - processed/${size}/robot_augmented.h5
+    - processed/${size}/robot.h5
     params:
     - params_stages.yaml:
       - train_robot
     - params_sizes.yaml:
       - sizes.${size}.train_robot
     outs:
-    - models/robot:
+    - models/${size}/robot:
         persist: true
     - reports/${size}/train_robot_metrics.json:
         cache: false
+    matrix:
+      size:
+      - ${size}
   pack_worldmodels:
     cmd: python pipeline/pack_worldmodels.py
     deps:
@@ -176,11 +198,11 @@ stages:
     - src/diffusivegrain/utils
     - src/diffusivegrain/vision
     - src/diffusivegrain/worldmodels
-    - models/env
-    - models/robot
-    - processed/manipulator.h5
-    - processed/robot_augmented.h5
-    - processed/robot.h5
+    - models/${size}/env
+    - models/${size}/robot
+    - processed/${size}/manipulator.h5
+    - processed/${size}/robot_augmented.h5
+    - processed/${size}/robot.h5
     params:
     - params_stages.yaml:
       - pack_worldmodels
@@ -189,7 +211,10 @@ stages:
       - train_robot.data
       - train_robot.out_dir
     outs:
-    - models/worldmodels
+    - models/${size}/worldmodels
+    matrix:
+      size:
+      - ${size}
   train_e2e:
     cmd: python pipeline/train_e2e.py
     deps:
@@ -206,19 +231,22 @@ stages:
     - src/diffusivegrain/utils
     - src/diffusivegrain/vision
     - src/diffusivegrain/worldmodels
-    - processed/manipulator.h5
-    - processed/robot_augmented.h5
-    - processed/robot.h5
+    - processed/${size}/manipulator.h5
+    - processed/${size}/robot_augmented.h5
+    - processed/${size}/robot.h5
     params:
     - params_stages.yaml:
       - train_e2e
     - params_sizes.yaml:
       - sizes.${size}.train_e2e
     outs:
-    - models/e2e:
+    - models/${size}/e2e:
         persist: true
     - reports/${size}/train_e2e_metrics.json:
         cache: false
+    matrix:
+      size:
+      - ${size}
   train_grain:
     cmd: python pipeline/train_grain.py
     deps:
@@ -235,19 +263,22 @@ stages:
     - src/diffusivegrain/utils
     - src/diffusivegrain/vision
     - src/diffusivegrain/worldmodels
-    - processed/manipulator.h5
-    - processed/robot_augmented.h5
-    - processed/robot.h5
+    - processed/${size}/manipulator.h5
+    - processed/${size}/robot_augmented.h5
+    - processed/${size}/robot.h5
     params:
     - params_stages.yaml:
       - train_grain
     - params_sizes.yaml:
       - sizes.${size}.train_grain
     outs:
-    - models/grain:
+    - models/${size}/grain:
         persist: true
     - reports/${size}/train_grain_metrics.json:
         cache: false
+    matrix:
+      size:
+      - ${size}
   train_pose_diffusion:
     cmd: python pipeline/train_pose_diffusion.py
     deps:
@@ -264,19 +295,22 @@ stages:
     - src/diffusivegrain/utils
     - src/diffusivegrain/vision
     - src/diffusivegrain/worldmodels
-    - processed/manipulator.h5
-    - processed/robot_augmented.h5
-    - processed/robot.h5
+    - processed/${size}/manipulator.h5
+    - processed/${size}/robot_augmented.h5
+    - processed/${size}/robot.h5
     params:
     - params_stages.yaml:
       - train_pose_diffusion
     - params_sizes.yaml:
       - sizes.${size}.train_pose_diffusion
     outs:
-    - models/pose_diffusion:
+    - models/${size}/pose_diffusion:
         persist: true
     - reports/${size}/train_pose_diffusion_metrics.json:
         cache: false
+    matrix:
+      size:
+      - ${size}
   evaluate_dataset:
     cmd: python pipeline/evaluate_dataset.py
     deps:
@@ -295,11 +329,11 @@ stages:
     - src/diffusivegrain/utils
     - src/diffusivegrain/vision
     - src/diffusivegrain/worldmodels
-    - processed/experiment.h5
-    - models/worldmodels
-    - models/e2e
-    - models/grain
-    - models/pose_diffusion
+    - processed/${size}/experiment.h5
+    - models/${size}/worldmodels
+    - models/${size}/e2e
+    - models/${size}/grain
+    - models/${size}/pose_diffusion
     params:
     - params_stages.yaml:
       - evaluate_dataset
@@ -316,6 +350,9 @@ stages:
         cache: false
     - reports/${size}/table3_metrics.json:
         cache: false
+    matrix:
+      size:
+      - ${size}
   fig10:
     cmd: python pipeline/fig10.py
     deps:
@@ -334,10 +371,10 @@ stages:
     - src/diffusivegrain/utils
     - src/diffusivegrain/vision
     - src/diffusivegrain/worldmodels
-    - processed/spacing.h5
-    - raw
-    - models/worldmodels
-    - models/grain
+    - processed/${size}/spacing.h5
+    - raw/${size}
+    - models/${size}/worldmodels
+    - models/${size}/grain
     params:
     - params_stages.yaml:
       - fig10
@@ -350,6 +387,9 @@ stages:
         cache: false
     - reports/${size}/fig10_metrics.json:
         cache: false
+    matrix:
+      size:
+      - ${size}
   policy:
     cmd: python pipeline/policy.py
     deps:
@@ -371,8 +411,8 @@ stages:
     - src/diffusivegrain/config.py
     - src/diffusivegrain/tracking.py
     - src/diffusivegrain/utils
-    - models/grain
-    - models/worldmodels
+    - models/${size}/grain
+    - models/${size}/worldmodels
     params:
     - size
     - params_stages.yaml:
@@ -386,7 +426,7 @@ stages:
       - sizes.${size}.policy
       - sizes.${size}.worldmodel
     outs:
-    - rollouts
+    - rollouts/${size}
     - reports/${size}/table1.md:
         cache: false
     - reports/${size}/table1.csv:
@@ -407,6 +447,9 @@ stages:
         cache: false
     - reports/${size}/policy_metrics.json:
         cache: false
+    matrix:
+      size:
+      - ${size}
   deploy:
     cmd: python pipeline/deploy.py
     deps:
@@ -429,8 +472,8 @@ stages:
     - src/diffusivegrain/config.py
     - src/diffusivegrain/tracking.py
     - src/diffusivegrain/utils
-    - models/grain
-    - models/worldmodels
+    - models/${size}/grain
+    - models/${size}/worldmodels
     params:
     - size
     - params_stages.yaml:
@@ -446,7 +489,10 @@ stages:
       - sizes.${size}.deploy
       - sizes.${size}.worldmodel
     outs:
-    - deploy_runs
+    - deploy_runs/${size}
+    matrix:
+      size:
+      - ${size}
   report:
     cmd: python pipeline/report.py
     deps:
@@ -458,15 +504,15 @@ stages:
     - src/diffusivegrain/utils
     - src/diffusivegrain/config.py
     - src/diffusivegrain/tracking.py
-    - raw/manifest.json
+    - raw/${size}/manifest.json
     - reports/${size}/fig3_pre_experiments.png
     - reports/${size}/pre_experiments.json
     - reports/${size}/fig3_ratio_vs_gap.csv
     - reports/${size}/fig3_pre_experiments.md
     - reports/${size}/convert_report.json
     - reports/${size}/fig_augmentation.png
-    - models/env
-    - models/robot
+    - models/${size}/env
+    - models/${size}/robot
     - reports/${size}/table3.md
     - reports/${size}/table3.csv
     - reports/${size}/fig10_error_vs_gap.png
@@ -498,6 +544,9 @@ stages:
     metrics:
     - reports/${size}/summary.json:
         cache: false
+    matrix:
+      size:
+      - ${size}
 plots:
 - Fig. 3 displacement ratio against gap:
     x: gap_cm

@@ -1,5 +1,6 @@
 # Pipeline parameters: one section per stage (units: mm, degrees). The size selector is in
-# params.yaml, the per-size overrides in params_sizes.yaml.
+# params.yaml, the per-size overrides in params_sizes.yaml. In a path, ${size} stands for the size
+# (as in dvc.yaml; load_params fills it in), so each size's data and models sit beside the others'.
 
 # Simulated rig physics (the same in every size). Units: mm, degrees.
 sim:
@@ -103,7 +104,7 @@ rig:
 capture:
   seed: 0
   slope_deg: 20.0
-  raw_dir: raw                  # the simulator's trials: the capture stage's output (dvc repro)
+  raw_dir: raw/${size}          # the simulator's trials: the capture stage's output (dvc repro)
   real_dir: raw_real/session_001   # where a real-rig session writes (rig.type real); then `dvc add` it (raw_real/README.md)
   workers: auto       # processes; auto = one per CPU core with the simulator (same trials as 1), 1 on a real rig
   protocols:
@@ -139,9 +140,9 @@ capture:
 preexperiments:     # writes reports/<size>/fig3_pre_experiments.png and pre_experiments.json
   analysis_px: 400
 
-convert:            # raw trials -> processed/*.h5 (docs/hdf5_layout.md)
-  raw_dirs: [raw]                    # raw folders read side by side: raw (simulated) and/or raw_real/<session>
-  out_dir: processed
+convert:            # raw trials -> processed/<size>/*.h5 (docs/hdf5_layout.md)
+  raw_dirs: ['raw/${size}']          # raw folders read side by side: raw/${size} (simulated) and/or raw_real/<session>
+  out_dir: processed/${size}
   datasets: [manipulator, robot, experiment, spacing]   # spacing: the pre-experiment spacing trials (Fig. 10, held out)
   track: {max_turn_deg: 30.0, decisive_mm: 8.0}   # robot heading through a trial (vision/track.py)
   resolution: 96                     # output images (paper: 400x400)
@@ -157,8 +158,8 @@ convert:            # raw trials -> processed/*.h5 (docs/hdf5_layout.md)
   skip_bad: false                    # true: skip bad trials, list them in the report
 
 augment:            # paper Sec. 4.2: obstacles stamped into the robot data, labels kept
-  source: processed/robot.h5
-  out: processed/robot_augmented.h5
+  source: processed/${size}/robot.h5
+  out: processed/${size}/robot_augmented.h5
   seed: 0
   n_min: 1
   n_max: 5
@@ -168,8 +169,8 @@ augment:            # paper Sec. 4.2: obstacles stamped into the robot data, lab
   compression: gzip1
 
 train_env:          # f_e: conditional DDPM U-Net (paper Table 4 values; sizes override)
-  data: processed/manipulator.h5
-  out_dir: models/env
+  data: processed/${size}/manipulator.h5
+  out_dir: models/${size}/env
   normalizer: {delta_compand_mm: null}   # null: changes scaled linearly to [-1, 1]; s mm: log-companded
   unet: {base_channels: 64, channel_mults: [1, 2, 4, 8, 16], num_res_blocks: 2, dropout: 0.1, time_emb_dim: 32, activation: relu}
   diffusion: {num_train_timesteps: 150, beta_start: 0.0001, beta_end: 0.025, beta_schedule: linear, prediction_type: epsilon, loss: mse, sampler: ddpm, num_inference_steps: 150, ddim_eta: 0.0}
@@ -178,8 +179,8 @@ train_env:          # f_e: conditional DDPM U-Net (paper Table 4 values; sizes o
   eval: {n_samples: 64, batch_size: 16, sampler: ddim, num_inference_steps: 10, seed: 0, every: 1, n_figures: 4}
 
 train_robot:        # f_r: U-Net (paper Table 5 values; sizes override)
-  data: processed/robot_augmented.h5
-  out_dir: models/robot
+  data: processed/${size}/robot_augmented.h5
+  out_dir: models/${size}/robot
   normalizer: {delta_compand_mm: null}
   unet: {base_channels: 64, channel_mults: [1, 2, 4, 8], num_res_blocks: 2, dropout: 0.1, activation: relu}
   loss: mse
@@ -187,8 +188,8 @@ train_robot:        # f_r: U-Net (paper Table 5 values; sizes override)
   eval: {n_samples: 64, batch_size: 16, every: 1, n_figures: 4}
 
 train_e2e:          # E2E-Diffusion: f_e's conditional U-Net diffusion on manipulator + robot trials (whole next image)
-  data: [processed/manipulator.h5, processed/robot_augmented.h5]
-  out_dir: models/e2e
+  data: ['processed/${size}/manipulator.h5', 'processed/${size}/robot_augmented.h5']
+  out_dir: models/${size}/e2e
   normalizer: {delta_compand_mm: null}
   unet: {base_channels: 64, channel_mults: [1, 2, 4, 8, 16], num_res_blocks: 2, dropout: 0.1, time_emb_dim: 32, activation: relu}
   diffusion: {num_train_timesteps: 150, beta_start: 0.0001, beta_end: 0.025, beta_schedule: linear, prediction_type: epsilon, loss: mse, sampler: ddpm, num_inference_steps: 150, ddim_eta: 0.0}
@@ -197,40 +198,40 @@ train_e2e:          # E2E-Diffusion: f_e's conditional U-Net diffusion on manipu
   eval: {n_samples: 64, batch_size: 16, sampler: ddim, num_inference_steps: 10, seed: 0, every: 1, n_figures: 4}
 
 train_grain:        # GRAIN: ViT on depth + action image; robot head on robot data, obstacle head on manipulator data
-  out_dir: models/grain
-  robot: {data: processed/robot_augmented.h5}
-  obstacles: {data: processed/manipulator.h5}
+  out_dir: models/${size}/grain
+  robot: {data: 'processed/${size}/robot_augmented.h5'}
+  obstacles: {data: 'processed/${size}/manipulator.h5'}
   vit: {patch: 16, dim: 768, depth: 6, heads: 6, mlp_ratio: 4.0, dropout: 0.0}   # paper-facts
   train: {epochs: 100, batch_size: 16, lr: 1.0e-4, weight_decay: 1.0e-4, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 10, keep_last: 2, lr_schedule: cosine, warmup_steps: 100}
 
 train_pose_diffusion:   # Pose-Diffusion: f_r and f_e retrained on poses (vector DDPMs), batch 16
-  out_dir: models/pose_diffusion
-  robot: {data: processed/robot_augmented.h5}
-  obstacles: {data: processed/manipulator.h5}
+  out_dir: models/${size}/pose_diffusion
+  robot: {data: 'processed/${size}/robot_augmented.h5'}
+  obstacles: {data: 'processed/${size}/manipulator.h5'}
   mlp: {hidden: 256, layers: 4, time_emb_dim: 32}
   diffusion: {num_train_timesteps: 150, beta_start: 0.0001, beta_end: 0.025, beta_schedule: linear, prediction_type: sample, loss: mse, sampler: ddim, num_inference_steps: 10, ddim_eta: 0.0}
   train: {epochs: 200, batch_size: 16, lr: 1.0e-3, weight_decay: 1.0e-5, grad_clip: 1.0, num_workers: 0, seed: 0, amp: false, checkpoint_every: 50, keep_last: 2, lr_schedule: cosine, warmup_steps: 100, ema_decay: 0.99}
   eval: {sampler: ddim, num_inference_steps: 10, seed: 0}
 
 evaluate_dataset:   # Table 3 on the experiment set: validation trials for choices, test trials for the table
-  data: processed/experiment.h5
+  data: processed/${size}/experiment.h5
   methods:          # registry name: world-model file (null: needs none)
-    e2e_diffusion: models/e2e/e2e_diffusion.pt
-    pose_diffusion: models/pose_diffusion/pose_diffusion.pt
-    grain: models/grain/grain.pt
-    diffusivegrain: models/worldmodels/diffusivegrain.pt
-    diffusivegrain_no_eaa: models/worldmodels/diffusivegrain.pt
+    e2e_diffusion: models/${size}/e2e/e2e_diffusion.pt
+    pose_diffusion: models/${size}/pose_diffusion/pose_diffusion.pt
+    grain: models/${size}/grain/grain.pt
+    diffusivegrain: models/${size}/worldmodels/diffusivegrain.pt
+    diffusivegrain_no_eaa: models/${size}/worldmodels/diffusivegrain.pt
     no_change: null
   n_boot: 2000
   limit: null
 
 fig10:              # error against obstacle gap: GRAIN's obstacle head and f_e on the spacing trials
-  data: processed/spacing.h5
-  diffusivegrain: models/worldmodels/diffusivegrain.pt
-  grain: models/grain/grain.pt
+  data: processed/${size}/spacing.h5
+  diffusivegrain: models/${size}/worldmodels/diffusivegrain.pt
+  grain: models/${size}/grain/grain.pt
 
 pack_worldmodels:   # trained predictors -> self-describing world-model files
-  out_dir: models/worldmodels
+  out_dir: models/${size}/worldmodels
 
 worldmodel:         # inference options of the image world models (Table 3, Fig. 10; the planner overrides
                     # them with planning.sampler); no retraining.
@@ -254,8 +255,8 @@ planning:           # paper Sec. "Policy Planning and Execution" and appendix D 
 
 policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
   seed: 0
-  rollouts_dir: rollouts
-  world_models: {DiffusiveGRAIN: models/worldmodels/diffusivegrain.pt, GRAIN: models/grain/grain.pt}
+  rollouts_dir: rollouts/${size}
+  world_models: {DiffusiveGRAIN: 'models/${size}/worldmodels/diffusivegrain.pt', GRAIN: 'models/${size}/grain/grain.pt'}
   trials: {manipulation: 10, locomotion: 10, loco_manipulation: 10}   # per task and method (paper: 10)
   ood: {trials: 20, slopes_deg: [16.0, 20.0, 24.0], obstacle_kind: rock}   # per slope (paper: 20)
   slope_deg: 20.0
@@ -271,6 +272,6 @@ deploy:             # one task in closed loop on rig.type (sim; real: a person r
   task: locomotion
   index: 0                    # which seeded initial condition of the task
   method: DiffusiveGRAIN
-  out_dir: deploy_runs
+  out_dir: deploy_runs/${size}
   max_steps: 20
   workspace_mm: [40.0, 560.0, 40.0, 560.0]   # x0, x1, y0, y1: the robot's centre must stay inside

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from diffusivegrain import cli
-from diffusivegrain.config import PARAM_FILES
+from diffusivegrain.config import PARAM_FILES, load_params
 from diffusivegrain.predictors import Normalizer, RobotPredictor, RobotPredictorConfig, UNetConfig, save_checkpoint
 from diffusivegrain.utils.repo import repo_root
 
@@ -61,14 +61,14 @@ def test_report_runs_the_report_stage(tmp_path, monkeypatch):
     assert cli.main(["report", "--no-track"]) == 0
     size = next(p.name for p in (tmp_path / "reports").iterdir())
     text = (tmp_path / "reports" / size / "README.md").read_text()
-    assert "unknown (raw/manifest.json not produced)" in text  # nothing captured: shown, not crashed
+    assert f"unknown (raw/{size}/manifest.json not produced)" in text  # nothing captured: shown, not crashed
     assert json.loads((tmp_path / "reports" / size / "summary.json").read_text())["fr_pos_cm"] is None
 
 
 @pytest.mark.parametrize("stage, missing, producer", [
-    ("preexperiments", "raw/manifest.json", "capture"),
-    ("convert", "raw/manifest.json", "capture"),
-    ("augment", "processed/robot.h5", "convert"),
+    ("preexperiments", "raw/${size}/manifest.json", "capture"),
+    ("convert", "raw/${size}/manifest.json", "capture"),
+    ("augment", "processed/${size}/robot.h5", "convert"),
 ])
 def test_a_stage_without_its_input_fails_in_one_line(tmp_path, monkeypatch, capsys, stage, missing, producer):
     monkeypatch.chdir(tmp_path)
@@ -80,6 +80,7 @@ def test_a_stage_without_its_input_fails_in_one_line(tmp_path, monkeypatch, caps
         assert cli._run_script(stage, []) == 1
     finally:
         repo_root.cache_clear()
+    missing = missing.replace("${size}", load_params(tmp_path / "params.yaml")["size"])
     assert capsys.readouterr().err.strip() == f"{stage}: error: {missing} not found (run `dvc repro {producer}` first)"
     assert not (tmp_path / "mlflow.db").exists()
 

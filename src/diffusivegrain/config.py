@@ -17,11 +17,24 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .utils.repo import SIZE_PLACEHOLDER, size_path
+
 PARAM_FILES = ("params.yaml", "params_stages.yaml", "params_sizes.yaml")
 
 
 class ParamsError(ValueError):
     """The params are malformed; the message names the file and the key path."""
+
+
+def _fill_size(node: Any, params: dict) -> Any:
+    """``node`` with every path that holds ``${size}`` put in the size's folder (``utils.repo.size_path``)."""
+    if isinstance(node, dict):
+        return {k: _fill_size(v, params) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_fill_size(v, params) for v in node]
+    if isinstance(node, str) and SIZE_PLACEHOLDER in node:
+        return str(size_path(params, node))
+    return node
 
 
 def deep_merge(base: dict, override: dict) -> dict:
@@ -655,7 +668,8 @@ def load_params(path: str | Path = "params.yaml", size: str | None = None) -> di
     """Params with the size's overrides applied, checked; ``params["size"]`` names the size.
 
     ``path`` is the selector file; ``params_stages.yaml`` and ``params_sizes.yaml`` beside it are read
-    when present. ``size`` overrides the selector.
+    when present. ``size`` overrides the selector. A path holding ``${size}`` (``models/${size}/env``)
+    comes back in the size's folder (``models/default/env``), as dvc.yaml's outputs are.
     """
     path = Path(path)
     raw, origin = _read_all(path)
@@ -673,6 +687,7 @@ def load_params(path: str | Path = "params.yaml", size: str | None = None) -> di
                           "that no params file defines")
     merged = deep_merge(base, sizes[size])
     merged["size"] = size
+    merged = _fill_size(merged, merged)
     try:
         Params.model_validate(merged)
     except ValidationError as e:

@@ -48,9 +48,12 @@ def test_produced_outputs_are_embedded_and_headlines_read(ws, params):
     (rep / "table3.md").write_text("| method | obstacle_cm |\n|---|---|\n| DiffusiveGRAIN | 9.99 |\n")
     (rep / "table3.csv").write_text("method,obstacle_cm,robot_cm\nGRAIN,3.5,1.5\nDiffusiveGRAIN,2.25,nan\n")
     (rep / "fig_policy_filmstrips.png").write_bytes(b"png")
-    (ws / "models/env").mkdir(parents=True)
-    (ws / "models/env/samples.png").write_bytes(b"f_e figure")
-    (ws / "models/env/metrics.json").write_text('{"val_obstacle_err_cm": NaN}')
+    env = ws / "models" / params["size"] / "env"  # the size's own model folder
+    env.mkdir(parents=True)
+    (env / "samples.png").write_bytes(b"f_e figure")
+    (env / "metrics.json").write_text('{"val_obstacle_err_cm": NaN}')
+    (ws / "models/env").mkdir()  # another layout's file is not taken
+    (ws / "models/env/samples.png").write_bytes(b"not this size's")
     s = page.write_report(params, rep, Path("raw"), "abc123")
     text = (rep / "README.md").read_text()
     assert "| DiffusiveGRAIN | 9.99 |" in text and "Also: [table3.csv](table3.csv)" in text

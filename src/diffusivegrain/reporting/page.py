@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ..utils.atomic import atomic_path, write_bytes_atomic, write_json_atomic
+from ..utils.repo import size_path
 from . import paper_reference
 
 
@@ -29,7 +30,7 @@ class Output:
     stage: str           # the DVC stage that produces it
     kind: str            # table | figure | data
     paper: str = ""      # paper_reference key shown beside it
-    source: str = ""     # copied from here (a path in the workspace) into reports/<size>/name
+    source: str = ""     # copied from here (a workspace path; ${size}: the size) into reports/<size>/name
 
 
 OUTPUTS: list[Output] = [
@@ -42,9 +43,9 @@ OUTPUTS: list[Output] = [
     Output("fig10_error_vs_gap.png", "Fig. 10: prediction error against the gap between two obstacles",
            "fig10", "figure", "fig10"),
     Output("fig13_env_predictions.png", "Fig. 13: f_e predictions (validation)", "train_env", "figure",
-           source="models/env/samples.png"),
+           source="models/${size}/env/samples.png"),
     Output("fig14_robot_predictions.png", "Fig. 14: f_r predictions (validation)", "train_robot", "figure",
-           source="models/robot/samples.png"),
+           source="models/${size}/robot/samples.png"),
     Output("fig_policy_filmstrips.png", "Trial filmstrips, one trial per task and method (Figs. 5, 12, 13)",
            "policy", "figure"),
     Output("fig_ood_filmstrips.png", "Out-of-distribution trial filmstrips (Fig. 6)", "policy", "figure"),
@@ -61,7 +62,7 @@ class Headline:
     """One number of summary.json: ``field`` of a JSON file (dotted path) or a CSV column in the row ``where``."""
 
     key: str
-    path: str            # "{reports}/" is replaced by reports/<size>/
+    path: str            # "{reports}" is replaced by the report folder, "${size}" by the size
     field: str
     where: tuple[tuple[str, str], ...] = ()
 
@@ -71,8 +72,8 @@ HEADLINES: list[Headline] = [
     Headline("t1_success", "{reports}/table1.csv", "success", (("task", "loco_manipulation"), ("method", "DiffusiveGRAIN"))),
     Headline("t3_obst_cm", "{reports}/table3.csv", "obstacle_cm", (("method", "DiffusiveGRAIN"),)),
     Headline("t3_robot_cm", "{reports}/table3.csv", "robot_cm", (("method", "DiffusiveGRAIN"),)),
-    Headline("fe_obst_cm", "models/env/metrics.json", "val_obstacle_err_cm"),
-    Headline("fr_pos_cm", "models/robot/metrics.json", "val_robot_pos_err_cm"),
+    Headline("fe_obst_cm", "models/${size}/env/metrics.json", "val_obstacle_err_cm"),
+    Headline("fr_pos_cm", "models/${size}/robot/metrics.json", "val_robot_pos_err_cm"),
     Headline("fig3_ratio", "{reports}/pre_experiments.json", "spacing.directions.fore_aft.0.ratio"),
 ]
 
@@ -88,9 +89,9 @@ def _finite(v: Any) -> float | None:
     return round(f, 4) if math.isfinite(f) else None
 
 
-def read_headline(h: Headline, reports: Path) -> float | None:
+def read_headline(h: Headline, params: dict, reports: Path) -> float | None:
     """The headline's value, or None when its file, row or field is missing."""
-    path = Path(h.path.replace("{reports}", str(reports)))
+    path = size_path(params, h.path.replace("{reports}", str(reports)))
     if not path.is_file():
         return None
     if path.suffix == ".csv":
@@ -107,8 +108,8 @@ def read_headline(h: Headline, reports: Path) -> float | None:
     return _finite(node)
 
 
-def summary(reports: Path) -> dict[str, float | None]:
-    return {h.key: read_headline(h, reports) for h in HEADLINES}
+def summary(params: dict, reports: Path) -> dict[str, float | None]:
+    return {h.key: read_headline(h, params, reports) for h in HEADLINES}
 
 
 def data_source(raw_dir: Path) -> str:
@@ -212,12 +213,13 @@ def ratio_vs_gap_csv(spacing: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def collect(reports: Path) -> None:
+def collect(params: dict, reports: Path) -> None:
     """Copy the outputs that live outside reports/<size>/ (``Output.source``) into it."""
     for out in OUTPUTS:
-        if out.source and Path(out.source).is_file():
+        source = size_path(params, out.source)
+        if out.source and source.is_file():
             with atomic_path(reports / out.name, suffix=Path(out.name).suffix) as tmp:
-                shutil.copyfile(out.source, tmp)
+                shutil.copyfile(source, tmp)
 
 
 def produced(out: Output, reports: Path) -> list[Path]:
@@ -284,7 +286,7 @@ def render(params: dict, reports: Path, raw_dir: Path, git_sha: str,
     body += ["## Figures", ""] + [_section(o, reports) + "\n" for o in OUTPUTS if o.kind == "figure"]
     body += ["## Data", ""] + [_section(o, reports) + "\n" for o in OUTPUTS if o.kind == "data"]
     body += ["## Summary (`summary.json`, a DVC metric)", "", "```json",
-             json.dumps(summary(reports), indent=2, allow_nan=False), "```", ""]
+             json.dumps(summary(params, reports), indent=2, allow_nan=False), "```", ""]
     return "\n".join(head + body)
 
 
@@ -292,8 +294,8 @@ def write_report(params: dict, reports: Path, raw_dir: Path, git_sha: str,
                  stage_times: list[tuple[str, float]] | None = None) -> dict[str, float | None]:
     """Collect, then write README.md and summary.json into ``reports``; returns the summary."""
     reports.mkdir(parents=True, exist_ok=True)
-    collect(reports)
+    collect(params, reports)
     write_bytes_atomic(reports / "README.md", render(params, reports, raw_dir, git_sha, stage_times).encode())
-    s = summary(reports)
+    s = summary(params, reports)
     write_json_atomic(reports / "summary.json", s)
     return s

@@ -41,6 +41,16 @@ def git_sha() -> str:
         return "unknown"
 
 
+SIZE_PLACEHOLDER = "${size}"
+
+
+def size_path(params: dict, path: str | os.PathLike) -> Path:
+    """``path`` with ``${size}`` replaced by the params' size, as dvc.yaml writes its outputs:
+    ``models/${size}/env`` -> ``models/default/env``. Each size keeps its raw trials, processed
+    data, models, rollouts and reports in its own folder, beside the other sizes'."""
+    return Path(str(path).replace(SIZE_PLACEHOLDER, str(params["size"])))
+
+
 def reports_dir(params: dict) -> Path:
     """Where a stage writes its reports: ``reports/<size>/``, so one size never overwrites another's."""
-    return Path("reports") / str(params["size"])
+    return size_path(params, "reports/${size}")
