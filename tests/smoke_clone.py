@@ -33,3 +33,18 @@ def smoke_clone(repo: Path) -> Path:
     for cmd in (["git", "init", "-q"], ["git", "add", "-A"], ["git", "commit", "-qm", "copy"]):
         subprocess.run(cmd, cwd=repo, env=env, check=True)
     return repo
+
+
+def add_test_size(repo: Path, name: str, like: str = "smoke") -> None:
+    """Add size ``name`` to the clone's ``params_sizes.yaml``, with the settings of ``like``, and commit.
+
+    A test size lives in the clone alone: same settings, its own folders (raw/<name>/, models/<name>/,
+    ...), so every stage runs again for it, as for a new size.
+    """
+    path = repo / "params_sizes.yaml"
+    doc = yaml.safe_load(path.read_text())
+    doc["sizes"][name] = doc["sizes"][like]
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    env = smoke_env(repo)
+    for cmd in (["git", "add", "params_sizes.yaml"], ["git", "commit", "-qm", f"test size {name}"]):
+        subprocess.run(cmd, cwd=repo, env=env, check=True)

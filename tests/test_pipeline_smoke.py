@@ -14,12 +14,12 @@ def test_dvc_repro_smoke(tmp_path):
     env = smoke_env(repo)
     p = subprocess.run(["dvc", "repro"], cwd=repo, env=env, capture_output=True, text=True, timeout=1200)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
-    for out in ("raw/manifest.json", "reports/smoke/fig3_pre_experiments.png", "reports/smoke/pre_experiments.json",
+    for out in ("raw/smoke/manifest.json", "reports/smoke/fig3_pre_experiments.png", "reports/smoke/pre_experiments.json",
                 "reports/smoke/convert_report.json", "reports/smoke/README.md", "reports/smoke/summary.json",
-                "processed/manipulator.h5", "processed/robot_augmented.h5", "models/env/model.pt",
-                "models/robot/model.pt", "models/worldmodels/diffusivegrain.pt", "models/grain/grain.pt",
-                "models/pose_diffusion/pose_diffusion.pt", "models/e2e/e2e_diffusion.pt", "reports/smoke/table3.md",
-                "reports/smoke/table3_metrics.json", "reports/smoke/fig10_error_vs_gap.png"):
+                "processed/smoke/manipulator.h5", "processed/smoke/robot_augmented.h5", "models/smoke/env/model.pt",
+                "models/smoke/robot/model.pt", "models/smoke/worldmodels/diffusivegrain.pt", "models/smoke/grain/grain.pt",
+                "models/smoke/pose_diffusion/pose_diffusion.pt", "models/smoke/e2e/e2e_diffusion.pt",
+                "reports/smoke/table3.md", "reports/smoke/table3_metrics.json", "reports/smoke/fig10_error_vs_gap.png"):
         assert (repo / out).exists(), out
     for committed in (ROOT / "reports/default").iterdir():  # a smoke run never overwrites the default's reports
         assert (repo / "reports/default" / committed.name).read_bytes() == committed.read_bytes(), committed.name

@@ -50,6 +50,7 @@ def test_two_clones_give_identical_output_hashes(tmp_path):
             p.kill()
     for r, p, log in zip(repos, procs, logs):
         assert p.returncode == 0, f"{r}: dvc repro failed\n{log[-3000:]}"
-    assert set(output_hashes(repos[0])) >= {"raw", "processed/manipulator.h5", "models/env", "models/robot"}
+    assert set(output_hashes(repos[0])) >= {"raw/smoke", "processed/smoke/manipulator.h5", "models/smoke/env",
+                                            "models/smoke/robot"}
     diff = differences(*repos)
     assert not diff, "outputs that differ between the clones:\n" + "\n".join(diff)

@@ -48,7 +48,7 @@ def test_policy_stage_writes_tables_beside_the_paper(tmp_path, monkeypatch):
     assert (rep / "fig_policy_filmstrips.png").stat().st_size > 10_000
     # every rollout is a raw trial under the rollouts folder, paired across methods
     setups = {}
-    for t in (tmp_path / "rollouts").glob("*/*/trial.json"):
+    for t in (tmp_path / "rollouts" / "smoke").glob("*/*/trial.json"):  # the size's own folder
         meta = json.loads(t.read_text())
         setups.setdefault((meta["protocol"], meta["index"]), []).append(json.dumps(meta["setup"], sort_keys=True))
     assert all(len(set(v)) == 1 for v in setups.values()) and len(setups) == 4
