@@ -55,7 +55,7 @@ def _load_ms(path: Path, dataset: str, reader) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--raw", default="raw")
+    ap.add_argument("--raw", default="raw/paper", help="captured raw trials (a size's capture folder)")
     ap.add_argument("--dataset", default="robot")
     ap.add_argument("--res", type=int, default=400)
     ap.add_argument("--pairs", default="consecutive", choices=("action", "consecutive"))

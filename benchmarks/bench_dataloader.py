@@ -1,6 +1,6 @@
 """DataLoader samples/s from an HDF5 file against the predictors' training step rate (same size).
 
-    .venv/bin/python benchmarks/bench_dataloader.py --h5 processed/robot_augmented.h5 [--batch 8] [--quick]
+    .venv/bin/python benchmarks/bench_dataloader.py --h5 processed/default/robot_augmented.h5 [--batch 8] [--quick]
 """
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ def loader_rate(path: str, batch: int, workers: int, n_batches: int, ctx: str | 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--h5", default="processed/robot_augmented.h5")
+    ap.add_argument("--h5", default="processed/default/robot_augmented.h5")
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--quick", action="store_true")
     a = ap.parse_args()

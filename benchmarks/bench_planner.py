@@ -9,9 +9,9 @@ U-Net evaluations per real step, first-action agreement with exhaustive search a
 exhaustive step cost in FLOPs (torch's FLOP counter on the paper's U-Nets at 400 px) and its
 projected time on one H100.
 
-    python benchmarks/bench_planner.py --model models/worldmodels/diffusivegrain.pt --raw raw --states 20
+    python benchmarks/bench_planner.py --model models/default/worldmodels/diffusivegrain.pt --raw raw/default --states 20
     python benchmarks/bench_planner.py --untrained --states 2          # timing only: random weights
-    python benchmarks/bench_planner.py --model models/worldmodels/diffusivegrain.pt --closed-loop locomotion \
+    python benchmarks/bench_planner.py --model models/default/worldmodels/diffusivegrain.pt --closed-loop locomotion \
         --trials 3 --rollouts benchmarks/out/rollouts        # success of each search on the same trials
 
 ``--closed-loop TASK`` runs the policy stage's first ``--trials`` trials of TASK (the same seeds and
@@ -150,7 +150,7 @@ def main() -> int:
     g = ap.add_mutually_exclusive_group(required=True)
     g.add_argument("--model", help="world-model file (DiffusiveGRAIN)")
     g.add_argument("--untrained", action="store_true", help="random weights of the size's architecture (timing)")
-    ap.add_argument("--raw", default="raw", help="captured raw trials to take states from")
+    ap.add_argument("--raw", default="raw/default", help="captured raw trials to take states from")
     ap.add_argument("--states", type=int, default=20)
     ap.add_argument("--first", type=int, default=0, help="skip this many recorded states (split a run over processes)")
     ap.add_argument("--beam-widths", type=int, nargs="+", default=[3])

@@ -1,7 +1,7 @@
 """f_e's error on its own validation split with each world-model sampler: the choice of
 ``worldmodel.sampler`` / ``worldmodel.num_inference_steps`` is made here, on validation data only.
 
-    python benchmarks/sampler_choice.py [--model models/env/model.pt] [--data processed/manipulator.h5]
+    python benchmarks/sampler_choice.py [--model models/default/env/model.pt] [--data processed/default/manipulator.h5]
                                         [--samplers ddim:10,ddpm:10,ddpm:20,ddpm:50] [--seed 0]
 
 Obstacles read from I_t are tracked (the gated matching of the training metrics) into the label
@@ -26,8 +26,8 @@ from diffusivegrain.vision import poses_from_height
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--model", default="models/env/model.pt")
-    ap.add_argument("--data", default="processed/manipulator.h5")
+    ap.add_argument("--model", default="models/default/env/model.pt")
+    ap.add_argument("--data", default="processed/default/manipulator.h5")
     ap.add_argument("--samplers", default="ddim:10,ddpm:10,ddpm:20,ddpm:50")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--batch-size", type=int, default=16)

@@ -4,7 +4,7 @@ each method's test-set errors move (outside ``dvc repro``; a few times the train
     nice python benchmarks/seed_spread.py --seeds 0 1 2 --pipeline-seed 0 --out benchmarks/out/seed_spread
 
 Each seed sets ``train.seed`` of every training stage; models go to ``<out>/seed<k>/``, the data are
-the pipeline's (``processed/``). ``--pipeline-seed k`` scores the pipeline's own models (those of
+the pipeline's (``processed/<size>/``). ``--pipeline-seed k`` scores the pipeline's own models (those of
 ``evaluate_dataset.methods``, trained with ``train.seed: k``) as seed k instead of training it again.
 Prints per method the mean, min and max over seeds of the obstacle, moved-obstacle and robot MAE (cm)
 on the test split, and DiffusiveGRAIN's moved-obstacle MAE over no change's on the validation split;

@@ -5,7 +5,7 @@ merged into the resolved ``train_env`` / ``train_robot`` section of params.yaml:
 
     python benchmarks/train_variant.py env x0_mse '{"diffusion": {"loss": "mse"}}'
     python benchmarks/train_variant.py robot compand '{"normalizer": {"delta_compand_mm": 10}}' \\
-        --data processed/robot_augmented.h5 --out /tmp/variants
+        --data processed/default/robot_augmented.h5 --out /tmp/variants
 
 Nothing is tracked in MLflow; checkpoints go to ``<out>/<name>/``.
 """

@@ -34,5 +34,5 @@ done
 
 # 4. everything after training (evaluation, policy, report), then the models to a remote if one is set
 dvc repro
-if dvc remote list | grep -q .; then dvc push models/env models/robot; fi
+if dvc remote list | grep -q .; then dvc push models/paper/env models/paper/robot; fi
 echo "paper_gpu: done: reports/paper/README.md"

@@ -62,7 +62,7 @@ def _predict_parser() -> argparse.ArgumentParser:
         prog="diffusivegrain predict",
         description="One height map and action -> the predicted next height map, the poses read from it "
                     "by the vision module, and a figure.")
-    ap.add_argument("--model", required=True, help="a trained predictor file, e.g. models/robot/model.pt")
+    ap.add_argument("--model", required=True, help="a trained predictor file, e.g. models/default/robot/model.pt")
     src = ap.add_mutually_exclusive_group(required=True)
     src.add_argument("--height", help=".npy (H, W) float height map in mm, at the model's resolution")
     src.add_argument("--h5", help="a processed HDF5 file: take I_t and A_t of --sample from it")

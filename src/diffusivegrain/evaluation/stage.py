@@ -2,8 +2,8 @@
 
 Params section ``evaluate_dataset``::
 
-    data: processed/experiment.h5
-    methods: {no_change: null, diffusivegrain: models/worldmodels/diffusivegrain.pt, ...}
+    data: processed/${size}/experiment.h5
+    methods: {no_change: null, diffusivegrain: models/${size}/worldmodels/diffusivegrain.pt, ...}
     n_boot: 2000
     limit: null          # first N samples of each split (smoke)
 

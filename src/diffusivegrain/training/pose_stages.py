@@ -2,9 +2,9 @@
 
 Params section (``train_grain`` / ``train_pose_diffusion``)::
 
-    out_dir: models/grain            # <part>/model.pt, <part>/checkpoints/<run key>/, <method>.pt
-    robot: {data: processed/robot_augmented.h5}
-    obstacles: {data: processed/manipulator.h5}
+    out_dir: models/${size}/grain    # <part>/model.pt, <part>/checkpoints/<run key>/, <method>.pt
+    robot: {data: processed/${size}/robot_augmented.h5}
+    obstacles: {data: processed/${size}/manipulator.h5}
     vit: {...}  (GRAIN)  |  mlp: {...}, diffusion: {...}  (Pose-Diffusion)
     train: {...}                     # TrainConfig fields
     eval: {sampler, num_inference_steps, seed}   (Pose-Diffusion)

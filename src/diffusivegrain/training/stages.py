@@ -2,8 +2,8 @@
 
 A params section (``train_env`` / ``train_robot``) looks like::
 
-    data: processed/manip.h5        # from the convert stage
-    out_dir: models/env             # model.pt, metrics.json, samples.png, checkpoints/<run key>/
+    data: processed/${size}/manipulator.h5   # from the convert stage (load_params fills in ${size})
+    out_dir: models/${size}/env      # model.pt, metrics.json, samples.png, checkpoints/<run key>/
     unet: {base_channels, channel_mults, num_res_blocks, dropout, time_emb_dim, activation}
     normalizer: {delta_compand_mm}  # optional, overrides/extends the file's ranges
     diffusion: {...}                # train_env only, DiffusionConfig fields

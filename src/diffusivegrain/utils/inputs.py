@@ -16,7 +16,7 @@ class MissingInputError(SystemExit):
 def require_inputs(stage: str, inputs: dict[str | os.PathLike, str]) -> None:
     """Raise ``MissingInputError`` unless every path exists (a file: non-empty).
 
-    ``inputs`` maps each path to the stage that produces it, e.g. ``{"processed/robot.h5": "convert"}``.
+    ``inputs`` maps each path to the stage that produces it, e.g. ``{"processed/default/robot.h5": "convert"}``.
     """
     for path, producer in inputs.items():
         p = Path(path)
