@@ -44,6 +44,33 @@ def test_sizes_override_the_stage_sections():
     assert load_params(ROOT / "params.yaml", size="paper")["convert"]["resolution"] == 400
 
 
+def _paths(node, prefix=""):
+    """(key path, value) of every string in the params."""
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _paths(v, f"{prefix}.{k}" if prefix else k)
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from _paths(v, f"{prefix}[{i}]")
+    elif isinstance(node, str):
+        yield prefix, node
+
+
+@pytest.mark.parametrize("size", ["paper", "default", "smoke"])
+def test_every_data_path_lies_in_the_sizes_folder(size):
+    p = load_params(ROOT / "params.yaml", size=size)
+    written = dict(_paths(yaml.safe_load((ROOT / "params_stages.yaml").read_text())))
+    loaded = dict(_paths(p))
+    sized = {k for k, v in written.items() if "${size}" in v}
+    assert {"capture.raw_dir", "convert.out_dir", "train_env.out_dir", "evaluate_dataset.methods.grain",
+            "policy.rollouts_dir", "deploy.out_dir", "train_e2e.data[1]"} <= sized
+    for key in sized:
+        assert loaded[key] == written[key].replace("${size}", size) and f"/{size}" in loaded[key], key
+    assert not any("${" in v for v in loaded.values())
+    roots = ("raw/", "processed/", "models/", "rollouts/", "deploy_runs/", "reports/")
+    assert all(k in sized for k, v in written.items() if v.startswith(roots)), "a data path without ${size}"
+
+
 def _set(d: dict, path: str, value):
     keys = path.split(".")
     for k in keys[:-1]:

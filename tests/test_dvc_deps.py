@@ -92,3 +92,15 @@ def test_the_closure_follows_relative_and_function_level_imports():
     assert "diffusivegrain/worldmodels/diffusive_grain.py" in got  # via the package __init__
     assert "diffusivegrain/vision/poses.py" in got  # relative imports, two levels down
     assert "diffusivegrain/datasets/h5io.py" in got  # imported inside InputSpec.from_h5
+
+
+def test_every_stage_keeps_its_outputs_and_lock_entry_per_size():
+    """Each stage is a one-item matrix over ${size} (dvc.lock: one entry per stage and size) and
+    every path it writes or reads from the pipeline lies in a size's folder."""
+    stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+    for name, st in stages.items():
+        assert st.get("matrix") == {"size": ["${size}"]}, f"dvc.yaml stage {name!r}: matrix: {{size: [${{size}}]}}"
+        paths = [next(iter(x)) if isinstance(x, dict) else x for key in ("outs", "metrics", "plots")
+                 for x in st.get(key, [])] + [d for d in st.get("deps", []) if not d.startswith(("src/", "pipeline/"))]
+        unsized = [p for p in paths if "${size}" not in p and p != "raw_real"]
+        assert not unsized, f"dvc.yaml stage {name!r}: paths outside the size's folder: {unsized}"
