@@ -1,5 +1,6 @@
 """Sizes side by side: after a run at smoke and one at a second tiny size, switching back to smoke
-runs no stage and finds smoke's data, models and reports as it left them."""
+runs no stage and brings back smoke's data, models and reports as they were; so does switching to
+the second size again."""
 import hashlib
 import subprocess
 from pathlib import Path
@@ -27,8 +28,13 @@ def contents(repo: Path, size: str) -> dict[str, str]:
             for d in FOLDERS for f in sorted((repo / d / size).rglob("*")) if f.is_file()}
 
 
+def assert_nothing_ran(log: str, size: str, stages: list[str]) -> None:
+    assert "Running stage" not in log, log[-3000:]
+    assert all(f"Stage '{s}@{size}' didn't change, skipping" in log for s in stages), log[-3000:]
+
+
 @pytest.mark.slow
-@pytest.mark.timeout(1500)
+@pytest.mark.timeout(1800)
 def test_switching_back_to_a_size_runs_no_stage(tmp_path):
     repo = smoke_clone(tmp_path / "repo")
     add_test_size(repo, TWIN)
@@ -42,11 +48,12 @@ def test_switching_back_to_a_size_runs_no_stage(tmp_path):
     other = exp_run(repo, TWIN)
     assert all(f"Running stage '{s}@{TWIN}'" in other for s in stages), other[-3000:]
     twin = contents(repo, TWIN)
+    assert (repo / "reports/smoke/summary.json").is_file()  # the committed reports stay in place
 
-    back = exp_run(repo, "smoke")
-    assert "Running stage" not in back, back[-3000:]
-    assert all(f"Stage '{s}@smoke' didn't change, skipping" in back for s in stages), back[-3000:]
-    assert contents(repo, "smoke") == smoke  # nothing of smoke's rewritten by the twin's run
-    assert contents(repo, TWIN) == twin  # and the twin's outputs stay beside it
+    assert_nothing_ran(exp_run(repo, "smoke"), "smoke", stages)
+    assert contents(repo, "smoke") == smoke  # checked out from the DVC cache, nothing rewritten
     status = subprocess.run(["dvc", "status"], cwd=repo, env=smoke_env(repo), capture_output=True, text=True)
     assert "Data and pipelines are up to date" in status.stdout, status.stdout
+
+    assert_nothing_ran(exp_run(repo, TWIN), TWIN, stages)  # and the other way: the twin's outputs were kept
+    assert contents(repo, TWIN) == twin
