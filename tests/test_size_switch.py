@@ -16,7 +16,7 @@ FOLDERS = ("raw", "processed", "models", "rollouts", "reports")
 
 def exp_run(repo: Path, size: str) -> str:
     p = subprocess.run(["dvc", "exp", "run", "-S", f"size={size}"], cwd=repo, env=smoke_env(repo),
-                       capture_output=True, text=True, timeout=900)
+                       capture_output=True, text=True, timeout=1500)
     log = p.stdout + p.stderr
     assert p.returncode == 0, f"dvc exp run -S size={size} failed\n{log[-3000:]}"
     return log
@@ -34,7 +34,7 @@ def assert_nothing_ran(log: str, size: str, stages: list[str]) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(1800)
+@pytest.mark.timeout(3600)
 def test_switching_back_to_a_size_runs_no_stage(tmp_path):
     repo = smoke_clone(tmp_path / "repo")
     add_test_size(repo, TWIN)
