@@ -18,6 +18,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .utils.errors import ProjectError
+from .utils.repo import SIZE_PLACEHOLDER, size_path
 
 PARAM_FILES = ("params.yaml", "params_stages.yaml", "params_sizes.yaml")
 
@@ -26,6 +27,17 @@ class ParamsError(ProjectError, ValueError):
     """The params are malformed; the message names the file and the key path."""
 
     hint = "fix that key in params_stages.yaml or params_sizes.yaml"
+
+
+def _fill_size(node: Any, params: dict) -> Any:
+    """``node`` with every path that holds ``${size}`` put in the size's folder (``utils.repo.size_path``)."""
+    if isinstance(node, dict):
+        return {k: _fill_size(v, params) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_fill_size(v, params) for v in node]
+    if isinstance(node, str) and SIZE_PLACEHOLDER in node:
+        return str(size_path(params, node))
+    return node
 
 
 def deep_merge(base: dict, override: dict) -> dict:
@@ -659,7 +671,8 @@ def load_params(path: str | Path = "params.yaml", size: str | None = None) -> di
     """Params with the size's overrides applied, checked; ``params["size"]`` names the size.
 
     ``path`` is the selector file; ``params_stages.yaml`` and ``params_sizes.yaml`` beside it are read
-    when present. ``size`` overrides the selector.
+    when present. ``size`` overrides the selector. A path holding ``${size}`` (``models/${size}/env``)
+    comes back in the size's folder (``models/default/env``), as dvc.yaml's outputs are.
     """
     path = Path(path)
     raw, origin = _read_all(path)
@@ -682,6 +695,7 @@ def load_params(path: str | Path = "params.yaml", size: str | None = None) -> di
                           "that no params file defines")
     merged = deep_merge(base, sizes[size])
     merged["size"] = size
+    merged = _fill_size(merged, merged)
     _check(merged, f"{files}, size {size}")
     return merged
 
