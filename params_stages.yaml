@@ -265,6 +265,17 @@ policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
   line_tolerance_mm: 20.0     # an obstacle is below the line when its centre is < 2 cm above it (~its radius)
   max_steps: {manipulation: 12, locomotion: 20, loco_manipulation: 20}
   failure: {stall_steps: 3, stall_mm: 3.0, stall_deg: 3.0, wall_margin_mm: 40.0}
+  geometry:                   # initial conditions (README "Policy tasks"; re-chosen by benchmarks/task_feasibility.py)
+    start_x_mm: [230.0, 370.0]
+    start_y_mm: [110.0, 150.0]
+    heading_deg: 20.0         # up-slope +- this
+    obstacle_radius_mm: [20.0, 25.0]
+    manipulation: {obstacles: 4, lateral_mm: 110.0, above_line_mm: [40.0, 150.0]}
+    locomotion: {target_ahead_mm: [110.0, 170.0], target_side_mm: [0.0, 80.0], hazards: 2,
+                 path_clearance_mm: 70.0, target_clearance_mm: 80.0}
+    loco_manipulation: {target_ahead_mm: [0.0, 40.0], target_side_mm: [60.0, 100.0]}
+  references: [simulator, random]   # the upper bound (the simulator as world model) and the floor (random actions)
+  lockstep: 8                 # trials of a batch stepped together: one world-model call per tree level for all
   filmstrip_panels: 5
 
 deploy:             # one task in closed loop on rig.type (sim; real: a person runs it); dvc's stage: the simulator

@@ -514,6 +514,55 @@ class FailureParams(Section):
     wall_margin_mm: NonNeg = None
 
 
+def _check_range(key: str, r) -> None:
+    if r is not None and r[0] > r[1]:
+        raise ValueError(f"{key}: the first value must not exceed the second, got {r}")
+
+
+NonNegPair = Annotated[list[NonNeg], Field(min_length=2, max_length=2)]
+
+
+class ManipulationGeometry(Section):
+    obstacles: PosInt = None
+    lateral_mm: Pos = None            # obstacles within this either side of the robot's start
+    above_line_mm: NonNegPair = None  # obstacle centres this far up-slope of the target line
+
+
+class LocomotionGeometry(Section):
+    target_ahead_mm: Pair = None      # target centre up-slope of the start
+    target_side_mm: NonNegPair = None  # |lateral offset| of the target centre (either side)
+    hazards: NonNegInt = None
+    path_clearance_mm: NonNeg = None  # hazards keep this far from the straight path
+    target_clearance_mm: NonNeg = None  # ... and from the target centre
+
+
+class LocoManipulationGeometry(Section):
+    target_ahead_mm: Pair = None
+    target_side_mm: NonNegPair = None
+
+
+class PolicyGeometry(Section):
+    start_x_mm: Pair = None
+    start_y_mm: Pair = None
+    heading_deg: NonNeg = None        # start heading up-slope +- this
+    obstacle_radius_mm: PosPair = None
+    manipulation: ManipulationGeometry = None
+    locomotion: LocomotionGeometry = None
+    loco_manipulation: LocoManipulationGeometry = None
+
+    @model_validator(mode="after")
+    def _ranges(self):
+        _check_range("start_x_mm", self.start_x_mm)
+        _check_range("start_y_mm", self.start_y_mm)
+        _check_range("obstacle_radius_mm", self.obstacle_radius_mm)
+        for task in ("manipulation", "locomotion", "loco_manipulation"):
+            sec = getattr(self, task)
+            for k in ("above_line_mm", "target_ahead_mm", "target_side_mm"):
+                if sec is not None and k in type(sec).model_fields:
+                    _check_range(f"{task}.{k}", getattr(sec, k))
+        return self
+
+
 class PolicyParams(Section):
     seed: int = None
     rollouts_dir: str = None
@@ -526,7 +575,31 @@ class PolicyParams(Section):
     line_tolerance_mm: NonNeg = None
     max_steps: TaskCounts = None
     failure: FailureParams = None
+    geometry: PolicyGeometry = None
+    references: list[Literal["simulator", "random"]] = None
+    lockstep: PosInt = None           # trials of a batch stepped together, one world-model call per tree level
     filmstrip_panels: PosInt = None
+
+    @model_validator(mode="after")
+    def _starts_outside_targets(self):
+        """No obstacle starts inside its target region, no robot inside its target square."""
+        g = self.geometry
+        if g is None:
+            return self
+        m, lo, lm = g.manipulation, g.locomotion, g.loco_manipulation
+        if m is not None and m.above_line_mm is not None and self.line_tolerance_mm is not None \
+                and m.above_line_mm[0] <= self.line_tolerance_mm:
+            raise ValueError(f"geometry.manipulation.above_line_mm: {m.above_line_mm[0]} must exceed "
+                             f"line_tolerance_mm ({self.line_tolerance_mm}), or an obstacle may start on target")
+        half = self.target_half_mm
+        for key, sec in (("locomotion", lo), ("loco_manipulation", lm)):
+            if sec is None or half is None or sec.target_ahead_mm is None or sec.target_side_mm is None:
+                continue
+            if sec.target_side_mm[0] <= half and sec.target_ahead_mm[0] <= half and sec.target_ahead_mm[1] >= -half:
+                raise ValueError(f"geometry.{key}: target_ahead_mm {sec.target_ahead_mm} and target_side_mm "
+                                 f"{sec.target_side_mm} let the robot start inside its target square (half side "
+                                 f"target_half_mm {half}); keep the lower bound of one of them above {half}")
+        return self
 
 
 class DeployParams(Section):

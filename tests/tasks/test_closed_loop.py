@@ -47,9 +47,9 @@ def test_sim_rollout_records_plans_and_reaches_an_easy_target(tmp_path):
     rig = SimRig(SimConfig())
     pt = _locomotion_trial()
     with rig:
-        paths = run_rollouts(rig, [pt], lambda task: TreeSearch(KinematicModel(), task.cost, horizon=2),
+        paths = run_rollouts(rig, [pt], lambda task, *_: TreeSearch(KinematicModel(), task.cost, horizon=2),
                              lambda kind: LIMITS, tmp_path, progress=False)
-        again = run_rollouts(rig, [pt], lambda task: pytest.fail("a recorded trial is not rerun"),
+        again = run_rollouts(rig, [pt], lambda task, *_: pytest.fail("a recorded trial is not rerun"),
                              lambda kind: LIMITS, tmp_path, progress=False)
     assert again == paths
     trial = RawTrial(paths[0])
@@ -66,7 +66,7 @@ def test_greedy_stops_when_no_action_lowers_the_cost(tmp_path):
     rig = SimRig(SimConfig())
     pt = _locomotion_trial()
     with rig:
-        [path] = run_rollouts(rig, [pt], lambda task: GreedySearch(NoChange(), task.cost),
+        [path] = run_rollouts(rig, [pt], lambda task, *_: GreedySearch(NoChange(), task.cost),
                               lambda kind: LIMITS, tmp_path, progress=False)
     assert len(RawTrial(path).steps) == 0  # every predicted cost equals the current one: stop
     assert not score_rollout(path, W, LIMITS, 20.0)["success"]

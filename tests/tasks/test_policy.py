@@ -10,6 +10,7 @@ from diffusivegrain.config import load_params, read_raw_params
 from diffusivegrain.reporting import paper_reference
 from diffusivegrain.sim import SimConfig, SimRig
 from diffusivegrain.tasks.policy import run_policy_stage
+from diffusivegrain.tasks.scoring import STOP_REASONS
 from diffusivegrain.tasks.tables import wilson
 
 from planning.doubles import KinematicModel
@@ -29,22 +30,28 @@ def test_policy_stage_writes_tables_beside_the_paper(tmp_path, monkeypatch):
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(raw))
     monkeypatch.chdir(tmp_path)
     params = load_params("params.yaml")
+    params["policy"]["references"] = ["random"]  # the simulator upper bound: tests/tasks/test_upper_bound.py
     models = {"GRAIN": KinematicModel(pull_mm=120.0), "DiffusiveGRAIN": KinematicModel(pull_mm=120.0)}
     logged = []
     with SimRig(SimConfig()) as rig:
         out = run_policy_stage(params, rig, models, {"GRAIN": "g" * 16, "DiffusiveGRAIN": "d" * 16},
                                progress=False, log_batch=lambda b, r: logged.append((b.name, len(r))))
     assert [n for n, _ in logged] == [f"table1-{t}-{m}" for t in ("manipulation", "locomotion", "loco_manipulation")
-                                      for m in ("GRAIN", "DiffusiveGRAIN")] + ["table2-20deg"]
+                                      for m in ("GRAIN", "DiffusiveGRAIN", "random")] + [
+        f"table2-20deg-{m}" for m in ("GRAIN", "DiffusiveGRAIN", "random")]
     rep = tmp_path / "reports" / "smoke"
     md = (rep / "table1.md").read_text()
     assert "SIMULATED" in md and "SIMULATED" in (rep / "table2.tex").read_text()
     paper = paper_reference()["table1"]["rows"]
     assert f"{paper[0]['mae_cm']:.2f} ± {paper[0]['mae_std_cm']:.2f}" in md  # the paper's numbers beside
     rows = list(csv.DictReader((rep / "table1.csv").open()))
-    assert len(rows) == 6 and all(r["label"] == "SIMULATED" for r in rows)
+    assert len(rows) == 9 and all(r["label"] == "SIMULATED" for r in rows)
+    assert "floor (random actions)" in md
     trials = json.loads((rep / "policy_trials.json").read_text())
-    assert sum(len(v) for v in trials.values()) == 7
+    assert sum(len(v) for v in trials.values()) == 12
+    recs = [r for v in trials.values() for r in v]
+    assert all(r["stop_reason"] in STOP_REASONS for r in recs)
+    assert all(r["agreement"] is None for r in recs)  # no upper bound planned beside them here
     assert (rep / "fig_policy_filmstrips.png").stat().st_size > 10_000
     # every rollout is a raw trial under the rollouts folder, paired across methods
     setups = {}

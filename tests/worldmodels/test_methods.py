@@ -56,5 +56,5 @@ def test_e2e_diffusion_save_load_predict(processed, tmp_path):
 
 def test_every_method_is_registered():
     assert names() == sorted(["diffusivegrain", "diffusivegrain_no_eaa", "e2e_diffusion", "grain", "no_change",
-                              "pose_diffusion"])
+                              "pose_diffusion", "simulator"])
     assert not get("pose_diffusion").uses_images and get("grain").uses_images

@@ -9,6 +9,8 @@ sum_{t=0..H-1} gamma^t C(s_{t+1}) and return the first action of the best sequen
 ``GreedySearch`` is GRAIN's policy (Hu et al. 2024): GRAIN predicts poses, not the next image, so it
 is not rolled four steps forward; it takes the one action that lowers the cost most and stops
 (action ``None``) when none lowers it.
+
+``RandomPolicy`` is the floor of the policy tables: uniformly random actions, seeded per trial.
 """
 from __future__ import annotations
 
@@ -114,6 +116,19 @@ class GreedySearch:
         action = self.actions[i] if costs[i] < now else None
         return Plan(action, [] if action is None else [action], float(costs[i]), [nxt[i]], len(nxt),
                     time.perf_counter() - t0, first)
+
+
+class RandomPolicy:
+    """The floor: each action uniform over ``actions``, from its own seeded stream; never stops early."""
+
+    def __init__(self, seed: Sequence[int] | int, actions: Sequence[str] = ACTIONS):
+        self.rng = np.random.default_rng(seed)
+        self.actions = tuple(actions)
+
+    def plan(self, state: SystemState) -> Plan:
+        t0 = time.perf_counter()
+        a = self.actions[int(self.rng.integers(len(self.actions)))]
+        return Plan(a, [a], 0.0, [], 0, time.perf_counter() - t0)  # no model, no predicted cost
 
 
 def planner_from_params(model: WorldModel, cost: CostFn, p: dict, mode: str | None = None):

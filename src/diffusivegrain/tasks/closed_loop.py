@@ -4,6 +4,9 @@
 every rollout is a raw trial like any capture; the plan (chosen action, sequence, cost, predicted
 poses) is recorded beside the frames in each step's ``plan`` field.
 
+With a ``reference`` planner (the upper bound, planning on the same state), its first action is
+recorded beside the plan (``plan.reference``), so a failure can be put on the model or the task.
+
 A trial ends on success, at the step limit, when the planner stops (GRAIN's greedy policy finds no
 action that lowers the cost), or on a failure read from the images (``image_events``): the robot
 no longer visible (flipped), a stall (over ``stall_steps`` locomotion actions in a row, the robot
@@ -127,6 +130,7 @@ class PlannerSource:
     limits: Limits
     on_step: Callable[[StepInfo], None] | None = None
     guard: Callable[[int, SystemState], str | None] | None = None  # a stop reason before this step (deploy safety)
+    reference: object | None = None  # a second planner on the same state (the upper bound): its first action is recorded
     robots: list = field(default_factory=list)
     actions: list = field(default_factory=list)  # executed, one per step
     stop_reason: str | None = None
@@ -150,8 +154,11 @@ class PlannerSource:
             self.stop_reason = "no_improvement"
             return None
         self.actions.append(plan.action)
-        return ActionCommand(plan.action), {**plan.summary(), "observed": state_record(state),
-                                            "observed_cost": round(cost, 6)}
+        note = {**plan.summary(), "observed": state_record(state), "observed_cost": round(cost, 6)}
+        if self.reference is not None:
+            ref = self.reference.plan(state)
+            note["reference"] = {"action": ref.action, "seconds": round(ref.seconds, 4)}
+        return ActionCommand(plan.action), note
 
     def _stop(self, step: int, state: SystemState) -> str | None:
         events = image_events(self.robots, self.limits, self.actions)

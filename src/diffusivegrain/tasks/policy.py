@@ -1,24 +1,33 @@
-"""The policy stage's batches: Table 1 (three tasks x GRAIN and DiffusiveGRAIN) and Table 2
-(out-of-distribution loco-manipulation with rocks on each slope, DiffusiveGRAIN), on shared seeds.
+"""The policy stage's batches: Table 1 (three tasks) and Table 2 (out-of-distribution
+loco-manipulation with rocks on each slope), every method on the same seeds.
 
 DiffusiveGRAIN plans with ``planning.mode`` (receding horizon over its image world model); GRAIN
 plans greedily one step ahead on the same costs and stops when no action lowers the cost (it
 predicts poses, not the next image, so it is not rolled four steps forward; Hu et al. 2024).
+Two reference rows (``policy.references``), never methods:
+- ``simulator``, the upper bound: the same planner, costs and limits as DiffusiveGRAIN over the
+  simulator itself as world model (``worldmodels.simulator``), which predicts every step exactly.
+  On DiffusiveGRAIN's and GRAIN's trials it also plans on each observed state, and its first action
+  is recorded beside theirs (first-action agreement).
+- ``random``, the floor: actions uniform over the six, seeded per trial, the same limits.
 """
 from __future__ import annotations
 
 import hashlib
 import math
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..planning import CostWeights, GreedySearch, planner_from_params
+from ..planning import CostWeights, GreedySearch, RandomPolicy, planner_from_params
 from ..worldmodels import WorldModel
+from ..worldmodels.simulator import SimulatorWorldModel
 from .closed_loop import Limits
 from .definitions import TASKS, Task
 from .trials import PolicyTrial, policy_trials
 
 METHODS = ("GRAIN", "DiffusiveGRAIN")
+REFERENCES = ("simulator", "random")
 
 
 @dataclass
@@ -38,30 +47,43 @@ def file_digest(path: str | Path) -> str:
 
 
 def policy_batches(p: dict, weights: CostWeights, digests: dict[str, str]) -> list[Batch]:
-    """Every batch of the stage for the methods in ``digests`` (method -> model file hash)."""
+    """Every batch of the stage for the methods in ``digests`` (method -> model file hash) and the
+    references of ``policy.references`` (digest "": they have no model file)."""
+    rows = [m for m in METHODS if m in digests] + [r for r in p.get("references", REFERENCES)]
+    digest = lambda m: digests.get(m, "")  # noqa: E731
     out = []
     for task in TASKS:
         n = int(p["trials"][task])
-        for method in METHODS:
-            if method in digests:
-                out.append(Batch(f"table1-{task}-{method}", "table1", method,
-                                 policy_trials(task, n, p["seed"], float(p["slope_deg"]), method, p, weights,
-                                               model_digest=digests[method])))
+        for method in rows:
+            out.append(Batch(f"table1-{task}-{method}", "table1", method,
+                             policy_trials(task, n, p["seed"], float(p["slope_deg"]), method, p, weights,
+                                           model_digest=digest(method))))
     ood = p["ood"]
-    if "DiffusiveGRAIN" in digests:
-        for slope in ood["slopes_deg"]:
-            out.append(Batch(f"table2-{slope:g}deg", "table2", "DiffusiveGRAIN",
+    for slope in ood["slopes_deg"]:
+        for method in rows:
+            out.append(Batch(f"table2-{slope:g}deg-{method}", "table2", method,
                              policy_trials("loco_manipulation", int(ood["trials"]), p["seed"], float(slope),
-                                           "DiffusiveGRAIN", p, weights, ood.get("obstacle_kind", "rock"),
-                                           protocol=f"ood_{slope:g}deg", model_digest=digests["DiffusiveGRAIN"])))
+                                           method, p, weights, ood.get("obstacle_kind", "rock"),
+                                           protocol=f"ood_{slope:g}deg", model_digest=digest(method))))
     return out
 
 
-def planner_factory(method: str, model: WorldModel, planning: dict):
-    def make(task: Task):
+def planner_factory(method: str, model: WorldModel | None, planning: dict):
+    """``make(task, spec=None, rig=None, model=None)`` -> the method's planner for one trial.
+    ``rig``: the trial's rig (the upper bound predicts from its world); ``model``: plan over this
+    one instead (a lockstep group's view of the same model); ``spec`` seeds the random floor."""
+    def make(task: Task, spec=None, rig=None, view: WorldModel | None = None):
+        m = view or model
+        if method == "random":
+            key = [0, 0, 0] if spec is None else [int(spec.seed), int(spec.index), zlib.crc32(spec.protocol.encode())]
+            return RandomPolicy(key)
+        if method == "simulator":
+            if rig is None:
+                raise ValueError("policy: the simulator upper bound needs the trial's simulated rig")
+            return planner_from_params(SimulatorWorldModel(lambda: rig.world), task.cost, planning)
         if method == "GRAIN":
-            return GreedySearch(model, task.cost, int(planning.get("batch_size", 256)))
-        return planner_from_params(model, task.cost, planning)
+            return GreedySearch(m, task.cost, int(planning.get("batch_size", 256)))
+        return planner_from_params(m, task.cost, planning)
     return make
 
 
@@ -106,11 +128,16 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
     raw_root = Path(p["rollouts_dir"])
     records: dict[str, list[dict]] = {}
     paths: dict[str, list[Path]] = {}
+    refs = tuple(p.get("references", REFERENCES))
+    upper = planner_factory("simulator", None, pl) if "simulator" in refs else None
     for batch in policy_batches(p, weights, digests):
-        model = models[batch.method]
+        model = models.get(batch.method)
         grid = model.input_spec.grid if getattr(model, "uses_images", False) else None
         paths[batch.name] = run_rollouts(rig, batch.trials, planner_factory(batch.method, model, pl), limits,
-                                         raw_root, grid, progress, desc=batch.name)
+                                         raw_root, grid, progress, desc=batch.name,
+                                         make_reference=upper if batch.method in METHODS else None,
+                                         lockstep=int(p.get("lockstep", 1)), lockstep_model=model,
+                                         batch_size=int(pl.get("batch_size", 256)))
         records[batch.name] = [score_rollout(q, weights, limits(pt.task.kind), float(p["line_tolerance_mm"]))
                                for q, pt in zip(paths[batch.name], batch.trials)]
         if log_batch is not None:
@@ -122,15 +149,18 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
     notes = tuple(f"not run, no world model file: {m}" for m in missing)
     notes += (f"success from the images; Wilson 95 % interval in brackets; MAE of the final state; "
               f"DiffusiveGRAIN plans with {pl['mode']} search, GRAIN greedily one step ahead",)
+    if refs:
+        notes += ("reference rows, not methods: the upper bound plans like DiffusiveGRAIN over the simulator "
+                  "itself (a perfect world model); the floor takes uniformly random actions; same trials and limits",)
     if t1:
         files += write_table(table1_rows(t1), ["task", "method"], "Table 1: policy execution", out / "table1", notes)
-        strip = [paths[n][0] for n in paths if n.startswith("table1") and paths[n]]
+        strip = [paths[n][0] for n in paths if n.startswith("table1") and paths[n] and not n.endswith("-random")]
         files.append(filmstrip(strip, out / "fig_policy_filmstrips.png", int(p.get("filmstrip_panels", 5))))
     if t2:
         files += write_table(table2_rows(t2), ["slope_deg", "method"],
                              "Table 2: out-of-distribution loco-manipulation with rocks", out / "table2",
                              notes)
-        strip = [paths[n][0] for n in paths if n.startswith("table2") and paths[n]]
+        strip = [paths[n][0] for n in paths if n.startswith("table2") and paths[n] and not n.endswith("-random")]
         files.append(filmstrip(strip, out / "fig_ood_filmstrips.png", int(p.get("filmstrip_panels", 5))))
     summary = {name: {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summarise(rs).items()}
                for name, rs in records.items()}

@@ -2,7 +2,9 @@
 
 Success, MAE, flips and stalls come from the vision module's reading of the recorded frames (the
 settled frame before the first action and after every action); ``gt_*`` fields are the same scores
-from the simulator's ground truth, a check only.
+from the simulator's ground truth, a check only. Each record also says why the trial ended
+(``stop_reason``) and, where the upper bound planned beside the method on the same states, whether
+the method's first action was the upper bound's at each step (``agrees_with_upper_bound``).
 """
 from __future__ import annotations
 
@@ -20,6 +22,25 @@ from .trials import task_from_labels
 FAILURES = ("flip", "stall", "out_of_tank")
 
 
+STOP_REASONS = ("success", "flip", "stall", "out_of_tank", "step_limit", "no_improvement")
+
+
+def stop_reason(steps: list[dict], failure: str | None, success: bool, limits: Limits) -> str:
+    """Why the trial ended, in the closed loop's order: a failure read from the images, success, the
+    step limit, a failure the rig reported, else the planner stopped (GRAIN: no action lowers the cost)."""
+    if failure is not None:
+        return failure
+    if success:
+        return "success"
+    if len(steps) >= limits.max_steps:
+        return "step_limit"
+    last = steps[-1]["events"] if steps else []
+    for e in last:
+        if e.split(":")[0] in FAILURES:
+            return e.split(":")[0]
+    return "no_improvement"
+
+
 def score_rollout(path: str | Path, weights: CostWeights, limits: Limits, line_tolerance_mm: float) -> dict:
     trial = RawTrial(path)
     labels = trial.meta["labels"]
@@ -35,6 +56,8 @@ def score_rollout(path: str | Path, weights: CostWeights, limits: Limits, line_t
         if ev and failure is None:
             failure = ev[0]
     s = task.score(state.robot, state.obstacles)
+    plans = [st["plan"] for st in trial.steps if "plan" in st]
+    agree = [p["action"] == p["reference"]["action"] for p in plans if "reference" in p]
     rec = {"trial_id": trial.trial_id, "task": labels["task"], "method": labels["method"], "index": trial.meta["index"],
            "slope_deg": trial.meta["slope_deg"], "steps": len(trial.steps), "failure": failure,
            "success": bool(s["success"] and failure is None), "mae_cm": s["mae_cm"],
@@ -42,7 +65,11 @@ def score_rollout(path: str | Path, weights: CostWeights, limits: Limits, line_t
            "final_cost": float(task.cost([state])[0]),
            "plan_seconds": [st["plan"]["seconds"] for st in trial.steps if "plan" in st],
            "model_steps": [st["plan"]["model_steps"] for st in trial.steps if "plan" in st],
-           "rig_events": sorted({e for st in trial.steps for e in st["events"] if e.split(":")[0] in FAILURES})}
+           "rig_events": sorted({e for st in trial.steps for e in st["events"] if e.split(":")[0] in FAILURES}),
+           "stop_reason": stop_reason(trial.steps, failure, bool(s["success"]), limits),
+           "upper_bound_actions": [p["reference"]["action"] for p in plans if "reference" in p] or None,
+           "agrees_with_upper_bound": agree or None,
+           "agreement": float(np.mean(agree)) if agree else None}
     gt = {r["frame"]: r for r in trial.ground_truth}
     last = gt.get(frames[-1])
     if last is not None:

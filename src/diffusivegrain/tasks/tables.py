@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..reporting import paper_reference
+from .scoring import STOP_REASONS
 from ..utils.atomic import write_bytes_atomic
 
 Z95 = 1.959963984540054
@@ -48,6 +49,12 @@ def summarise(records: list[dict]) -> dict:
     gts = [r["gt_success"] for r in records if "gt_success" in r]
     out["gt_success"] = sum(gts) / len(gts) if gts else float("nan")
     out["failures"] = {f: sum(r["failure"] == f for r in records) for f in ("flip", "stall", "out_of_tank")}
+    out["stop_reasons"] = {k: sum(r.get("stop_reason") == k for r in records) for k in STOP_REASONS}
+    agree = [a for r in records for a in (r.get("agrees_with_upper_bound") or [])]
+    out["agreement"] = float(np.mean(agree)) if agree else float("nan")
+    out["agreement_steps"] = len(agree)
+    secs = [x for r in records for x in r.get("plan_seconds", [])]
+    out["plan_seconds_median"] = float(np.median(secs)) if secs else float("nan")
     out["steps_mean"] = float(np.mean([r["steps"] for r in records])) if records else float("nan")
     return out
 
@@ -64,18 +71,30 @@ def _succ(s: dict) -> str:
     return f"{s['successes']}/{s['trials']} ({100 * s['success']:.0f} %) [{100 * s['success_lo']:.0f}, {100 * s['success_hi']:.0f}]"
 
 
+ROW_ORDER = ("DiffusiveGRAIN", "GRAIN", "simulator", "random")
+ROW_LABELS = {"simulator": "upper bound (simulator as world model)", "random": "floor (random actions)"}
+
+
+def _row_methods(records: list[dict]) -> list[str]:
+    seen = {r["method"] for r in records}
+    return [m for m in ROW_ORDER if m in seen] + sorted(seen - set(ROW_ORDER))
+
+
+def _paper(p: dict) -> dict:
+    return {"paper_success": p.get("success"), "paper_mae_cm": p.get("mae_cm"),
+            "paper_mae_std_cm": p.get("mae_std_cm"), "paper_trials": p.get("trials")}
+
+
 def table1_rows(records: list[dict]) -> list[dict]:
     paper = {(r["task"], r["method"]): r for r in paper_reference()["table1"]["rows"]}
     rows = []
     for task in ("manipulation", "locomotion", "loco_manipulation"):
-        for method in ("GRAIN", "DiffusiveGRAIN"):
+        for method in _row_methods(records):
             recs = [r for r in records if r["task"] == task and r["method"] == method]
             if not recs:
                 continue
-            s, p = summarise(recs), paper.get((task, method), {})
-            rows.append({"task": task, "method": method, **s, "paper_success": p.get("success"),
-                         "paper_mae_cm": p.get("mae_cm"), "paper_mae_std_cm": p.get("mae_std_cm"),
-                         "paper_trials": p.get("trials")})
+            rows.append({"task": task, "method": ROW_LABELS.get(method, method), **summarise(recs),
+                         **_paper(paper.get((task, method), {}))})
     return rows
 
 
@@ -83,10 +102,12 @@ def table2_rows(records: list[dict]) -> list[dict]:
     paper = {r["slope_deg"]: r for r in paper_reference()["table2"]["rows"]}
     rows = []
     for slope in sorted({r["slope_deg"] for r in records}):
-        s, p = summarise([r for r in records if r["slope_deg"] == slope]), paper.get(int(round(slope)), {})
-        rows.append({"slope_deg": slope, "method": "DiffusiveGRAIN", **s, "paper_success": p.get("success"),
-                     "paper_mae_cm": p.get("mae_cm"), "paper_mae_std_cm": p.get("mae_std_cm"),
-                     "paper_trials": p.get("trials")})
+        for method in _row_methods(records):
+            recs = [r for r in records if r["slope_deg"] == slope and r["method"] == method]
+            if not recs:
+                continue
+            p = paper.get(int(round(slope)), {}) if method == "DiffusiveGRAIN" else {}
+            rows.append({"slope_deg": slope, "method": ROW_LABELS.get(method, method), **summarise(recs), **_paper(p)})
     return rows
 
 
@@ -97,6 +118,9 @@ COLUMNS = [("success (ours, Wilson 95 %)", _succ),
            ("robot cm", lambda r: _pm(r["robot_cm"], r["robot_std_cm"])),
            ("obstacles cm", lambda r: _pm(r["obstacle_cm"], r["obstacle_std_cm"])),
            ("flips/stalls/out", lambda r: "/".join(str(r["failures"][f]) for f in ("flip", "stall", "out_of_tank"))),
+           ("stops: step limit / planner", lambda r: f"{r['stop_reasons']['step_limit']}/{r['stop_reasons']['no_improvement']}"),
+           ("first action = upper bound's", lambda r: "–" if math.isnan(r["agreement"])
+            else f"{100 * r['agreement']:.0f} % of {r['agreement_steps']}"),
            ("GT check: success, MAE cm", lambda r: f"{_f(100 * r['gt_success'], 0)} %, {_pm(r['gt_mae_cm'], r['gt_mae_std_cm'])}")]
 
 
@@ -108,11 +132,12 @@ def write_table(rows: list[dict], keys: list[str], title: str, out_stem: Path, n
           "| " + " | ".join(heads) + " |",
           "|" + "---|" * len(heads)] + ["| " + " | ".join(c) + " |" for c in cells]
     buf = io.StringIO()
-    flat = [k for k in rows[0] if k != "failures"] if rows else []
+    flat = [k for k in rows[0] if k not in ("failures", "stop_reasons")] if rows else []
     w = csv.writer(buf)
-    w.writerow(flat + ["flips", "stalls", "out_of_tank", "label"])
+    w.writerow(flat + ["flips", "stalls", "out_of_tank"] + [f"stop_{k}" for k in STOP_REASONS] + ["label"])
     for r in rows:
-        w.writerow([r[k] for k in flat] + [r["failures"][f] for f in ("flip", "stall", "out_of_tank")] + ["SIMULATED"])
+        w.writerow([r[k] for k in flat] + [r["failures"][f] for f in ("flip", "stall", "out_of_tank")]
+                   + [r["stop_reasons"][k] for k in STOP_REASONS] + ["SIMULATED"])
     esc = lambda t: t.replace("%", r"\%").replace("±", r"$\pm$").replace("_", r"\_").replace("–", "--")  # noqa: E731
     tex = [r"% " + BANNER, *[r"% " + esc(n) for n in notes], r"\begin{tabular}{" + "l" * len(heads) + "}", r"\hline",
            " & ".join(esc(h) for h in heads) + r" \\", r"\hline"]

@@ -1,12 +1,15 @@
 """Seeded initial conditions of the policy trials: every method sees the same ones (paired).
 
-Robot start: x ~ U(230, 370) mm, y ~ U(110, 150) mm, heading up-slope +- U(0, 20) deg.
-- manipulation: 4 obstacles within 0.11 m either side of the robot, 4-15 cm above (up-slope of) the
-  target line y = start_y + ``line_ahead_mm``, where the legs' avalanches reach them.
-- locomotion: the target square's centre 11-17 cm up-slope and up to 8 cm sideways of the start;
-  2 obstacles as hazards, at least 7 cm from the straight path and the target.
-- loco_manipulation: the manipulation layout, and a target square 6-10 cm to one side of the start
-  and up to 4 cm up-slope, so the robot must turn and walk while it excavates.
+The geometry is ``policy.geometry`` (README "Policy tasks" gives each value and why; the defaults
+below are the library's when a key is left out). Robot start: x ~ U(start_x_mm), y ~ U(start_y_mm),
+heading up-slope +- U(0, heading_deg).
+- manipulation: ``obstacles`` obstacles within ``lateral_mm`` either side of the robot,
+  ``above_line_mm`` up-slope of the target line y = start_y + ``line_ahead_mm``.
+- locomotion: the target square's centre ``target_ahead_mm`` up-slope and ``target_side_mm`` to
+  either side of the start; ``hazards`` obstacles off the path (``path_clearance_mm`` from the
+  straight path, ``target_clearance_mm`` from the target).
+- loco_manipulation: the manipulation layout, and a target square ``target_side_mm`` to one side
+  of the start and ``target_ahead_mm`` up-slope, so the robot must turn and walk while it excavates.
 Out-of-distribution: loco_manipulation with irregular rocks, on each slope of ``ood.slopes_deg``.
 """
 from __future__ import annotations
@@ -33,36 +36,67 @@ def task_from_labels(labels: dict, weights: CostWeights, line_tolerance_mm: floa
                 float(labels.get("target_half_mm", 30.0)), labels.get("line_y_mm"), line_tolerance_mm)
 
 
+GEOMETRY_DEFAULTS = {
+    "start_x_mm": [230.0, 370.0], "start_y_mm": [110.0, 150.0], "heading_deg": 20.0,
+    "obstacle_radius_mm": [20.0, 25.0],
+    "manipulation": {"obstacles": 4, "lateral_mm": 110.0, "above_line_mm": [40.0, 150.0]},
+    "locomotion": {"target_ahead_mm": [110.0, 170.0], "target_side_mm": [0.0, 80.0], "hazards": 2,
+                   "path_clearance_mm": 70.0, "target_clearance_mm": 80.0},
+    "loco_manipulation": {"target_ahead_mm": [0.0, 40.0], "target_side_mm": [60.0, 100.0]},
+}
+
+
+def geometry(p: dict) -> dict:
+    """``policy.geometry`` over the library's defaults (one level of task sections merged)."""
+    g = p.get("geometry") or {}
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in GEOMETRY_DEFAULTS.items()}
+    for k, v in g.items():
+        out[k] = {**out[k], **v} if isinstance(v, dict) else v
+    return out
+
+
 def policy_trials(task: str, n: int, seed: int, slope_deg: float, method: str, p: dict, weights: CostWeights,
                   obstacle_kind: str = "hemisphere", protocol: str | None = None,
                   model_digest: str = "") -> list[PolicyTrial]:
-    """``n`` trials of ``task``; the setup depends on (seed, task, index) only, not on ``method``.
-    ``model_digest`` (the world-model file's hash) is part of the trial id, so a rollout recorded with
-    another model is never taken for this one's."""
+    """``n`` trials of ``task``; the setup depends on (seed, task, index) and the geometry only, not
+    on ``method``. ``model_digest`` (the world-model file's hash) is part of the trial id, so a
+    rollout recorded with another model is never taken for this one's."""
     if task not in TASKS:
         raise ValueError(f"params: policy task must be one of {TASKS}, got {task!r}")
     half = float(p["target_half_mm"])
     ahead = float(p["line_ahead_mm"])
     tol = float(p["line_tolerance_mm"])
+    g = geometry(p)
+    radius = tuple(map(float, g["obstacle_radius_mm"]))
     out = []
     for i in range(n):
         rng = np.random.default_rng([seed, TASKS.index(task), i])
-        start = (float(rng.uniform(230, 370)), float(rng.uniform(110, 150)))
-        orient = float(rng.uniform(-20, 20))
+        start = (float(rng.uniform(*g["start_x_mm"])), float(rng.uniform(*g["start_y_mm"])))
+        orient = float(rng.uniform(-g["heading_deg"], g["heading_deg"]))
         target = line = None
         if task == "locomotion":
-            target = (start[0] + float(rng.uniform(-80, 80)), start[1] + float(rng.uniform(110, 170)))
-            path = [(start[0] + f * (target[0] - start[0]), start[1] + f * (target[1] - start[1]), 70.0)
+            lo = g["locomotion"]
+            side = float(rng.choice([-1.0, 1.0])) * float(rng.uniform(*lo["target_side_mm"]))
+            target = (start[0] + side, start[1] + float(rng.uniform(*lo["target_ahead_mm"])))
+            c = float(lo["path_clearance_mm"])
+            path = [(start[0] + f * (target[0] - start[0]), start[1] + f * (target[1] - start[1]), c)
                     for f in np.linspace(0, 1, 8)]
-            obstacles = _random_obstacles(rng, 2, 2, obstacle_kind, (20.0, 25.0), (60, 540, start[1] + 60, 540),
-                                          path + [(target[0], target[1], 80.0)])
+            k = int(lo["hazards"])
+            obstacles = _random_obstacles(rng, k, k, obstacle_kind, radius, (60, 540, start[1] + 60, 540),
+                                          path + [(target[0], target[1], float(lo["target_clearance_mm"]))])
         else:
+            m = g["manipulation"]
             line = start[1] + ahead
-            region = (max(40.0, start[0] - 110), min(560.0, start[0] + 110), line + 40, line + 150)
-            obstacles = _random_obstacles(rng, 4, 4, obstacle_kind, (20.0, 25.0), region, [])
+            lat = float(m["lateral_mm"])
+            lo_y, hi_y = (float(v) for v in m["above_line_mm"])
+            region = (max(40.0, start[0] - lat), min(560.0, start[0] + lat), line + lo_y, line + hi_y)
+            k = int(m["obstacles"])
+            obstacles = _random_obstacles(rng, k, k, obstacle_kind, radius, region, [])
             if task == "loco_manipulation":
+                lm = g["loco_manipulation"]
                 side = float(rng.choice([-1.0, 1.0]))
-                target = (start[0] + side * float(rng.uniform(60, 100)), start[1] + float(rng.uniform(0, 40)))
+                target = (start[0] + side * float(rng.uniform(*lm["target_side_mm"])),
+                          start[1] + float(rng.uniform(*lm["target_ahead_mm"])))
         labels = {"task": task, "method": method, "target_xy_mm": None if target is None else [round(v, 3) for v in target],
                   "target_half_mm": half, "line_y_mm": None if line is None else round(line, 3),
                   "slope_deg": slope_deg, "obstacle_kind": obstacle_kind, "model": model_digest}
