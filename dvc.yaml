@@ -407,6 +407,8 @@ stages:
         cache: false
     - reports/${size}/policy_metrics.json:
         cache: false
+    - reports/${size}/policy_stops.md:
+        cache: false
   deploy:
     cmd: python pipeline/deploy.py
     deps:
@@ -474,6 +476,7 @@ stages:
     - reports/${size}/table1.csv
     - reports/${size}/table2.md
     - reports/${size}/table2.csv
+    - reports/${size}/policy_stops.md
     - reports/${size}/fig_policy_filmstrips.png
     - reports/${size}/fig_ood_filmstrips.png
     params:

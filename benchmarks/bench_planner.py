@@ -14,6 +14,15 @@ projected time on one H100.
     python benchmarks/bench_planner.py --model models/worldmodels/diffusivegrain.pt --closed-loop locomotion \
         --trials 3 --rollouts benchmarks/out/rollouts        # success of each search on the same trials
 
+``--lockstep N`` times the policy stage's batching: the first N trials of ``--task`` (Table 1's seeds
+and setups, ``--steps`` real steps each) on the simulated rig, once one trial at a time and once all N
+in lockstep (one world-model call per tree level for all live trials), with the same model and
+planner; it prints world-model seconds per real step (wall, and CPU of the calling thread: a
+shared machine inflates wall time), wall and process CPU seconds per real step and world-model
+calls, side by side, and checks that both runs chose the same actions:
+
+    python benchmarks/bench_planner.py --untrained --lockstep 8 --steps 3      # timing: random weights
+
 ``--closed-loop TASK`` runs the policy stage's first ``--trials`` trials of TASK (the same seeds and
 setups as Table 1) on the simulated rig, once with exhaustive search and once per beam width, and
 scores each rollout from its images as the policy stage does. Rollouts are raw trials under
@@ -34,7 +43,7 @@ import torch
 
 from diffusivegrain.config import load_params
 from diffusivegrain.planning import CostWeights, TreeSearch
-from diffusivegrain.raw import iter_trials
+from diffusivegrain.raw import RawTrial, iter_trials
 from diffusivegrain.rig.base import DepthFrame
 from diffusivegrain.tasks.closed_loop import Observer
 from diffusivegrain.tasks.definitions import Task
@@ -144,6 +153,71 @@ def closed_loop(params: dict, model, model_file: str, task: str, n: int, beam_wi
     return out
 
 
+class TimedModel:
+    """A world model that sums the seconds and counts the calls of its ``step``."""
+
+    def __init__(self, model):
+        self.model, self.seconds, self.cpu_seconds, self.calls = model, 0.0, 0.0, 0
+        self.input_spec, self.uses_images = model.input_spec, model.uses_images
+
+    def step(self, states, actions):
+        t0, c0 = time.perf_counter(), time.thread_time()
+        out = self.model.step(states, actions)
+        self.seconds += time.perf_counter() - t0
+        self.cpu_seconds += time.thread_time() - c0
+        self.calls += 1
+        return out
+
+
+def lockstep_benchmark(params: dict, model, task: str, n: int, steps: int, rollouts: Path) -> dict:
+    """The first ``n`` trials of ``task``, ``steps`` real steps each: one at a time, then in lockstep."""
+    import shutil
+
+    from diffusivegrain.rig.factory import rig_from_params
+    from diffusivegrain.tasks.closed_loop import Limits
+    from diffusivegrain.tasks.policy import planner_factory
+    from diffusivegrain.tasks.rollouts import run_rollouts
+    from diffusivegrain.tasks.trials import policy_trials
+
+    p, pl = params["policy"], params["planning"]
+    weights = CostWeights.from_params(pl["costs"])
+    limits = Limits.from_params({**p, "max_steps": {**p["max_steps"], task: steps}}, task)
+    trials = policy_trials(task, n, p["seed"], float(p["slope_deg"]), "bench", p, weights)
+    out, actions = {}, {}
+    with rig_from_params({**params, "rig": {**params["rig"], "type": "sim"}}) as rig:
+        for name, group in (("one_at_a_time", 1), (f"lockstep_{n}", n)):
+            timed = TimedModel(model)
+            folder = rollouts / name
+            shutil.rmtree(folder, ignore_errors=True)  # time every trial afresh
+            t0, c0 = time.perf_counter(), time.process_time()
+            paths = run_rollouts(rig, trials, planner_factory("DiffusiveGRAIN", timed, pl), lambda k: limits, folder,
+                                 model.input_spec.grid, progress=False, lockstep=group, lockstep_model=timed,
+                                 batch_size=int(pl.get("batch_size", 256)))
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            real = [[st["action"] for st in RawTrial(q).steps] for q in paths]
+            actions[name] = real
+            k = sum(map(len, real))
+            out[name] = {"trials": n, "real_steps": k, "world_model_calls": timed.calls,
+                         "world_model_seconds_per_real_step": timed.seconds / max(k, 1),
+                         "world_model_cpu_seconds_per_real_step": timed.cpu_seconds / max(k, 1),
+                         "process_cpu_seconds_per_real_step": cpu / max(k, 1),
+                         "wall_seconds_per_real_step": wall / max(k, 1), "wall_seconds": wall}
+            print(json.dumps({name: out[name]}), flush=True)
+    a, b = out["one_at_a_time"], out[f"lockstep_{n}"]
+    out["same_actions"] = actions["one_at_a_time"] == actions[f"lockstep_{n}"]
+    out["speedup_world_model"] = a["world_model_seconds_per_real_step"] / max(b["world_model_seconds_per_real_step"], 1e-12)
+    out["speedup_wall"] = a["wall_seconds_per_real_step"] / max(b["wall_seconds_per_real_step"], 1e-12)
+    print(f"\n{'per real step':<34} {'one at a time':>14} {f'lockstep {n}':>12} {'ratio':>7}")
+    for key, label in (("world_model_seconds_per_real_step", "world-model wall seconds"),
+                       ("world_model_cpu_seconds_per_real_step", "world-model CPU seconds"),
+                       ("wall_seconds_per_real_step", "wall seconds (incl. simulator)"),
+                       ("process_cpu_seconds_per_real_step", "CPU seconds (incl. simulator)")):
+        print(f"{label:<34} {a[key]:>14.3f} {b[key]:>12.3f} {a[key] / max(b[key], 1e-12):>6.2f}x")
+    print(f"{'world-model calls (all trials)':<34} {a['world_model_calls']:>14} {b['world_model_calls']:>12}")
+    print(f"same actions in both runs: {out['same_actions']}")
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--params", default="params.yaml")
@@ -162,6 +236,10 @@ def main() -> int:
                     help="instead: policy trials of TASK (manipulation | locomotion | loco_manipulation)")
     ap.add_argument("--trials", type=int, default=3, help="with --closed-loop: the first N trials of the task")
     ap.add_argument("--rollouts", default="benchmarks/out/rollouts", help="with --closed-loop: raw trials go here")
+    ap.add_argument("--lockstep", type=int, default=None, metavar="N",
+                    help="instead: N trials one at a time and in lockstep, planning seconds per real step")
+    ap.add_argument("--task", default="loco_manipulation", help="with --lockstep: the task whose trials run")
+    ap.add_argument("--steps", type=int, default=3, help="with --lockstep: real steps per trial")
     args = ap.parse_args()
     torch.set_num_threads(1)
     params = load_params(args.params)
@@ -176,6 +254,11 @@ def main() -> int:
         from diffusivegrain.worldmodels import load_world_model
         model = load_world_model(args.model, **opts)
     grid = model.input_spec.grid
+    if args.lockstep:
+        res = lockstep_benchmark(params, model, args.task, args.lockstep, args.steps, Path(args.rollouts) / "lockstep")
+        if args.out:
+            Path(args.out).write_text(json.dumps({"lockstep": res, "sampler": sampler}, indent=1, default=float))
+        return 0
     if args.closed_loop:
         if args.untrained:
             raise SystemExit("bench_planner: --closed-loop needs --model (a trained world model)")

@@ -31,3 +31,8 @@ def test_a_file_that_is_no_world_model_is_refused(tmp_path):
         load_world_model(tmp_path / "x.pt")
     with pytest.raises(WorldModelFileError, match="not found"):
         load_world_model(tmp_path / "missing.pt")
+
+
+def test_the_simulator_upper_bound_registers_on_first_use():
+    cls = get("simulator")
+    assert cls.name == "simulator" and not cls.uses_images

@@ -35,6 +35,8 @@ class Output:
 OUTPUTS: list[Output] = [
     Output("table1.md", "Table 1: policy execution, success and MAE", "policy", "table", "table1"),
     Output("table2.md", "Table 2: out of distribution, real rocks at 16, 20, 24 deg", "policy", "table", "table2"),
+    Output("policy_stops.md", "Tables 1-2: why each trial ended; first-action agreement with the upper bound",
+           "policy", "table"),
     Output("table3.md", "Table 3: prediction error on the experiment dataset", "evaluate_dataset", "table", "table3"),
     Output("fig3_pre_experiments.md", "Fig. 3 numbers: obstacle interference and robot state change per action",
            "preexperiments", "table", "fig3"),

@@ -120,7 +120,7 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
     from .figures import filmstrip
     from .scoring import score_rollout
     from .rollouts import run_rollouts
-    from .tables import summarise, table1_rows, table2_rows, write_table
+    from .tables import summarise, table1_rows, table2_rows, write_stop_summary, write_table
 
     p, pl = params["policy"], params["planning"]
     weights = CostWeights.from_params(pl["costs"])
@@ -164,6 +164,8 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
         files.append(filmstrip(strip, out / "fig_ood_filmstrips.png", int(p.get("filmstrip_panels", 5))))
     summary = {name: {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summarise(rs).items()}
                for name, rs in records.items()}
+    if records:
+        files.append(write_stop_summary(records, out / "policy_stops.md"))
     write_json_atomic(out / "policy_trials.json", records)
     write_json_atomic(out / "policy_metrics.json", summary)
     return {"summary": summary, "files": [str(f) for f in files]}

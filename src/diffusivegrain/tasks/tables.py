@@ -150,3 +150,26 @@ def write_table(rows: list[dict], keys: list[str], title: str, out_stem: Path, n
         write_bytes_atomic(p, text.encode())
         paths.append(p)
     return paths
+
+
+def write_stop_summary(records: dict[str, list[dict]], out: Path) -> Path:
+    """``policy_stops.md``: per batch (table, task, slope, row), how many trials ended for each
+    reason, and how often the method's first action was the upper bound's on the same state."""
+    head = ["table", "task", "slope deg", "row", "trials", *STOP_REASONS, "first action = upper bound's"]
+    lines = ["# Why each trial ended; first-action agreement with the upper bound", "", f"**{BANNER}**", "",
+             "- a stop reason per trial, in the closed loop's order: a failure read from the images (flip, stall, "
+             "out_of_tank), success, the step limit, else the planner stopped (no_improvement: GRAIN's greedy policy)",
+             "- agreement: at every step of a DiffusiveGRAIN or GRAIN trial the upper bound planned on the same "
+             "observed state; the share of steps where both chose the same first action (low agreement with a "
+             "successful upper bound puts a failure on the model, a failing upper bound on the task)", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name, recs in records.items():
+        if not recs:
+            continue
+        s, r0 = summarise(recs), recs[0]
+        agree = "–" if math.isnan(s["agreement"]) else f"{100 * s['agreement']:.0f} % of {s['agreement_steps']}"
+        lines.append("| " + " | ".join([name.split("-")[0], r0["task"], f"{r0['slope_deg']:g}",
+                                        ROW_LABELS.get(r0["method"], r0["method"]), str(s["trials"]),
+                                        *[str(s["stop_reasons"][k]) for k in STOP_REASONS], agree]) + " |")
+    write_bytes_atomic(out, ("\n".join(lines) + "\n").encode())
+    return out

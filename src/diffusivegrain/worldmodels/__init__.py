@@ -8,7 +8,7 @@ from .registry import UnknownWorldModelError, get, names, register
 from .spec import InputSpec, InputSpecError
 from .modelfile import WorldModelFileError, load_world_model, read_world_model_file, save_world_model
 from .scene import observe
-from . import diffusive_grain, e2e_diffusion, grain, no_change, pose_diffusion, simulator  # noqa: F401  (registers the methods)
+from . import diffusive_grain, e2e_diffusion, grain, no_change, pose_diffusion  # noqa: F401  (registers the methods)
 from .diffusive_grain import DiffusiveGRAIN, DiffusiveGRAINNoEAA
 from .e2e_diffusion import E2EDiffusion
 from .grain import GRAIN

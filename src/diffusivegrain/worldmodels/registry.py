@@ -1,11 +1,15 @@
 """Methods by name: ``register`` a WorldModel class, ``get`` it back; unknown names are refused."""
 from __future__ import annotations
 
+import importlib
 from typing import Callable, TypeVar
 
 from .base import WorldModel
 
 _METHODS: dict[str, type[WorldModel]] = {}
+# registered on first use: their modules pull in more than a trained model needs (the simulator), so
+# stages that only load model files do not import (or depend on) them
+_ON_DEMAND = {"simulator": "diffusivegrain.worldmodels.simulator"}
 W = TypeVar("W", bound=type[WorldModel])
 
 
@@ -26,11 +30,13 @@ def register(name: str) -> Callable[[W], W]:
 
 
 def get(name: str) -> type[WorldModel]:
+    if name in _ON_DEMAND and name not in _METHODS:
+        importlib.import_module(_ON_DEMAND[name])
     try:
         return _METHODS[name]
     except KeyError:
-        raise UnknownWorldModelError(f"unknown world model {name!r}; known: {', '.join(sorted(_METHODS))}") from None
+        raise UnknownWorldModelError(f"unknown world model {name!r}; known: {', '.join(names())}") from None
 
 
 def names() -> list[str]:
-    return sorted(_METHODS)
+    return sorted(set(_METHODS) | set(_ON_DEMAND))

@@ -1,0 +1,112 @@
+"""Task feasibility: the upper bound (the simulator as world model) and the random floor on the policy trials.
+
+The task geometry (``policy.geometry``, thresholds, step limits) is chosen on these two rows only,
+never on a learned method's results. For each Table 1 task (at ``policy.slope_deg``) and each Table 2
+slope, the policy stage's trials (same seeds and setups) run with the upper bound's planner
+(``planning``: the same search, costs and limits as DiffusiveGRAIN) and with random actions, are
+scored from their images as the stage scores them, and the success rates are printed with Wilson
+95 % intervals, the stop reasons and the upper bound's planning seconds per real step.
+
+    python benchmarks/task_feasibility.py                          # the params' trial counts
+    python benchmarks/task_feasibility.py --trials 4 --rows simulator --tasks manipulation
+    python benchmarks/task_feasibility.py --policy '{"geometry": {"manipulation": {"above_line_mm": [30, 80]}}}'
+
+``--policy`` (JSON) is merged over ``params: policy`` and checked by the params schema, so a new
+geometry can be tried without editing the params files. Rollouts are raw trials under ``--rollouts``
+(a trial already recorded there with the same setup is reused). Goals (README "Policy tasks"):
+upper bound >= 80 % per Table 1 task and >= 60 % per Table 2 slope, floor <= 10 %.
+
+Set OMP_NUM_THREADS=1 on a shared machine.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+from diffusivegrain.config import load_params, validate_section
+from diffusivegrain.planning import CostWeights
+from diffusivegrain.rig.factory import rig_from_params
+from diffusivegrain.tasks.definitions import TASKS
+from diffusivegrain.tasks.policy import limits_factory, planner_factory
+from diffusivegrain.tasks.rollouts import run_rollouts
+from diffusivegrain.tasks.scoring import score_rollout
+from diffusivegrain.tasks.tables import summarise
+from diffusivegrain.tasks.trials import policy_trials
+
+GOALS = {"simulator": (">=", {"table1": 0.8, "table2": 0.6}), "random": ("<=", {"table1": 0.1, "table2": 0.1})}
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(base.get(k) or {}, v) if isinstance(v, dict) and isinstance(base.get(k), dict) else v
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--policy", default="{}", help="JSON merged over params: policy (e.g. a new geometry)")
+    ap.add_argument("--trials", type=int, default=None, help="per task and slope (default: the params' counts)")
+    ap.add_argument("--rows", nargs="+", default=["simulator", "random"], choices=["simulator", "random"])
+    ap.add_argument("--tasks", nargs="+", default=list(TASKS), choices=list(TASKS))
+    ap.add_argument("--slopes", type=float, nargs="*", default=None, help="Table 2 slopes (default: the params'; "
+                                                                            "none: skip Table 2)")
+    ap.add_argument("--rollouts", default="benchmarks/out/feasibility")
+    ap.add_argument("--out", default=None, help="also write the figures here (JSON)")
+    args = ap.parse_args()
+    params = load_params(args.params)
+    p = _merge(params["policy"], json.loads(args.policy))
+    validate_section("policy", p)
+    pl = params["planning"]
+    weights = CostWeights.from_params(pl["costs"])
+    limits = limits_factory(p)
+    slopes = p["ood"]["slopes_deg"] if args.slopes is None else args.slopes
+    cells = [("table1", task, float(p["slope_deg"]), "hemisphere", task, int(args.trials or p["trials"][task]))
+             for task in args.tasks]
+    cells += [("table2", "loco_manipulation", float(s), p["ood"].get("obstacle_kind", "rock"), f"ood_{s:g}deg",
+               int(args.trials or p["ood"]["trials"])) for s in slopes]
+    print(f"planner: {pl['mode']} (horizon {pl['horizon']}, gamma {pl['gamma']}, beam {pl.get('beam_width')}); "
+          f"geometry: {json.dumps(p.get('geometry', {}))}", flush=True)
+    results = []
+    with rig_from_params({**params, "rig": {**params["rig"], "type": "sim"}}) as rig:
+        for table, task, slope, kind, protocol, n in cells:
+            trials = {row: policy_trials(task, n, p["seed"], slope, row, p, weights, kind, protocol=protocol)
+                      for row in args.rows}
+            for row in args.rows:
+                t0 = time.perf_counter()
+                paths = run_rollouts(rig, trials[row], planner_factory(row, None, pl), limits,
+                                     Path(args.rollouts) / row, progress=False, desc=f"{protocol} {row}")
+                recs = [score_rollout(q, weights, limits(pt.task.kind), float(p["line_tolerance_mm"]))
+                        for q, pt in zip(paths, trials[row])]
+                s = summarise(recs)
+                secs = [x for r in recs for x in r["plan_seconds"]]
+                op, goal = GOALS[row][0], GOALS[row][1][table]
+                met = s["success"] >= goal if op == ">=" else s["success"] <= goal
+                res = {"table": table, "task": task, "slope_deg": slope, "row": row, "trials": s["trials"],
+                       "successes": s["successes"], "success": s["success"], "wilson95": [s["success_lo"], s["success_hi"]],
+                       "goal": f"{op} {goal:.0%}", "goal_met": bool(met), "mae_cm": s["mae_cm"],
+                       "stop_reasons": {k: v for k, v in s["stop_reasons"].items() if v},
+                       "plan_seconds_per_step_median": statistics.median(secs) if secs else None,
+                       "wall_seconds": time.perf_counter() - t0}
+                results.append(res)
+                print(json.dumps(res), flush=True)
+    print()
+    print(f"{'cell':<32} {'row':<10} {'success':>8} {'Wilson 95 %':>14} {'goal':>7} {'met':>4} {'plan s/step':>11}  stops")
+    for r in results:
+        cell = f"{r['table']} {r['task']} {r['slope_deg']:g} deg"
+        ps = r["plan_seconds_per_step_median"]
+        print(f"{cell:<32} {r['row']:<10} {r['successes']:>3}/{r['trials']:<4} "
+              f"[{100 * r['wilson95'][0]:3.0f}, {100 * r['wilson95'][1]:3.0f}] % {r['goal']:>7} "
+              f"{'yes' if r['goal_met'] else 'NO':>4} {('%.2f' % ps) if ps is not None else '-':>11}  "
+              f"{', '.join(f'{k} {v}' for k, v in r['stop_reasons'].items())}")
+    if args.out:
+        Path(args.out).write_text(json.dumps({"policy": p, "planning": pl, "results": results}, indent=1, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
