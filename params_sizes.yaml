@@ -53,7 +53,8 @@ sizes:
     evaluate_dataset: {}
     worldmodel: {}
     planning: {}
-    policy: {}
+    policy:
+      ood: {trials: 10}   # per slope and row; Table 1 keeps 10 per task and row (the paper's count)
     deploy: {}
     capture:
       protocols:

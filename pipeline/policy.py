@@ -31,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def log_batch(batch, records):
         with stage_run("policy", params["size"], {"planning": params["planning"], "policy": params["policy"]},
-                       tags={"batch": batch.name, "method": batch.method, "model": digests[batch.method]}) as mlf:
+                       tags={"batch": batch.name, "method": batch.method, "model": digests.get(batch.method, "")}) as mlf:
             for r in records:
                 mlf.log_metrics({"success": float(r["success"]), "mae_cm": r["mae_cm"] or float("nan"),
                                  "steps": r["steps"], "final_cost": r["final_cost"],

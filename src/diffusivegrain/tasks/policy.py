@@ -69,9 +69,9 @@ def policy_batches(p: dict, weights: CostWeights, digests: dict[str, str]) -> li
 
 
 def planner_factory(method: str, model: WorldModel | None, planning: dict):
-    """``make(task, spec=None, rig=None, model=None)`` -> the method's planner for one trial.
-    ``rig``: the trial's rig (the upper bound predicts from its world); ``model``: plan over this
-    one instead (a lockstep group's view of the same model); ``spec`` seeds the random floor."""
+    """``make(task, spec=None, rig=None, view=None)`` -> the method's planner for one trial.
+    ``rig``: the trial's rig (the upper bound predicts from its world); ``view``: plan over this
+    model instead (a lockstep group's view of the same one); ``spec`` seeds the random floor."""
     def make(task: Task, spec=None, rig=None, view: WorldModel | None = None):
         m = view or model
         if method == "random":
