@@ -52,6 +52,10 @@ def test_policy_stage_writes_tables_beside_the_paper(tmp_path, monkeypatch):
     recs = [r for v in trials.values() for r in v]
     assert all(r["stop_reason"] in STOP_REASONS for r in recs)
     assert all(r["agreement"] is None for r in recs)  # no upper bound planned beside them here
+    stops = (rep / "policy_stops.md").read_text()
+    assert "SIMULATED" in stops and "| table1 | manipulation | 20 | floor (random actions) | 1 |" in stops
+    metrics = json.loads((rep / "policy_metrics.json").read_text())
+    assert sum(metrics["table1-locomotion-random"]["stop_reasons"].values()) == 1
     assert (rep / "fig_policy_filmstrips.png").stat().st_size > 10_000
     # every rollout is a raw trial under the rollouts folder, paired across methods
     setups = {}

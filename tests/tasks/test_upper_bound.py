@@ -122,3 +122,14 @@ def test_lockstep_waits_for_every_live_member_and_passes_errors():
     group.leave(1)  # it ended: member 0's call goes ahead alone
     t.join(2)
     assert not t.is_alive() and errors == ["boom"]
+
+
+def test_summary_counts_stop_reasons_and_pools_agreement_over_steps():
+    from diffusivegrain.tasks.tables import summarise
+
+    base = {"success": False, "mae_cm": 1.0, "failure": None, "steps": 2, "plan_seconds": [0.5, 1.5]}
+    recs = [{**base, "stop_reason": "step_limit", "agrees_with_upper_bound": [True, False]},
+            {**base, "stop_reason": "no_improvement", "agrees_with_upper_bound": [True]}]
+    s = summarise(recs)
+    assert s["stop_reasons"]["step_limit"] == 1 and s["stop_reasons"]["no_improvement"] == 1
+    assert abs(s["agreement"] - 2 / 3) < 1e-12 and s["agreement_steps"] == 3 and s["plan_seconds_median"] == 1.0
