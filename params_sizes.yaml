@@ -22,16 +22,16 @@ sizes:
     sim: {}
     augment: {}
     convert: {resolution: 96}
-    train_env:       # chosen by measurement (benchmarks/train_variant.py): x0 prediction + MSE (L1 gave the
-                     # per-pixel median, which drops the moved obstacle; epsilon left noise that hid
-                     # 98 % of obstacles), companded changes, cosine LR + weight EMA. 20 epochs: in a
-                     # 30-epoch run the validation error on moved obstacles was 2.41 cm at epoch 20 and
-                     # 2.39 at 30 (no change 2.83), so the last third bought 1 % for 5 min
+    train_env:       # chosen on f_e's validation split (docs/fe_tuning.md): x0 prediction + MSE, companded
+                     # changes, cosine LR + weight EMA (as before), now learnt in a 48 px window on the
+                     # action (the legs' pits and the obstacles they move lie inside it), with twice the
+                     # channels and one level less; scored with the world models' DDPM-20 sampler
       normalizer: {delta_compand_mm: 10.0}
-      unet: {base_channels: 8, num_res_blocks: 1}
+      window_px: 48
+      unet: {base_channels: 16, channel_mults: [1, 2, 4, 8], num_res_blocks: 1}
       diffusion: {prediction_type: sample, loss: mse}
       train: {epochs: 20, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
-      eval: {every: 10, n_samples: null}
+      eval: {every: 10, n_samples: null, sampler: ddpm, num_inference_steps: 20}
     train_robot:     # chosen by measurement (benchmarks/train_variant.py): companded changes, cosine LR +
                      # weight EMA, 30 epochs x 68 batches of 4 (42 robot trials). In a 50-epoch run the
                      # validation position error was 0.152 cm at epoch 30 and 0.150 at 50 (no change 0.665)
