@@ -15,6 +15,13 @@ sim:
     thin_flow_stop_angle_deg: 32.76
     h_stop_length_mm: 0.39
     flow_depth_mm: 5.0
+    # relaxation (single-layer flow rule) | two_layer (rolling layer over a static bed, experimental:
+    # not yet identified against the calibration targets, docs/simulator.md)
+    flow_model: relaxation
+    rolling_speed: 0.7              # two_layer: drift of rolling grains, cells per step per unit |grad E|
+    exchange_rate: 5.0              # two_layer: bed-rolling exchange per step per unit slope excess (BCRE gamma)
+    release_rate: 0.5               # two_layer: share of a static surface's excess over maximum stability failing per step
+    bulk_density_g_cm3: 1.5         # two_layer: packed glass beads
     obstacle_friction_deg: 27.0     # Coulomb friction of an obstacle's base on the sand (mu ~ 0.5)
     max_slope_deg: 24.0             # steeper slopes are refused: the model does not represent them
     groom_amplitude_mm: 1.0

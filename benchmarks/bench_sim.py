@@ -2,7 +2,7 @@
 capture stage with one process vs one per core.
 
     python benchmarks/bench_sim.py [--quick]
-    python benchmarks/bench_sim.py --slopes      # cost of an action at 20 vs 24 deg only
+    python benchmarks/bench_sim.py --slopes      # an action's cost at 16 / 20 / 24 deg, both flow models side by side
 
 Prints medians over repeated runs of each case, and what the paper-size dataset would take.
 """
@@ -56,7 +56,7 @@ def timed_trial(rig: SimRig, setup: TrialSetup, commands: list[ActionCommand]) -
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--slopes", action="store_true", help="only the 20 vs 24 deg action cost")
+    ap.add_argument("--slopes", action="store_true", help="only an action's cost by slope, both flow models")
     args = ap.parse_args()
     if args.slopes:
         slope_cost(5)
@@ -107,10 +107,13 @@ def main() -> None:
 
 
 def slope_cost(repeats: int) -> None:
-    """Execute time of one action at 20 and 24 deg, same trials otherwise, side by side."""
-    rig = SimRig(SimConfig())
-    rig.connect()
+    """Execute time of one action at 16, 20 and 24 deg under each flow model (sim.sand.flow_model),
+    same trials otherwise, side by side in one run."""
+    import dataclasses
+
     print("one core; execute ms per action, medians over trials (terrain seeds 1..n), 3 actions each")
+    print("goal for a planner using the simulator: <= 20 ms at 20 deg, <= 50 ms at 24 deg")
+    slopes = (16.0, 20.0, 24.0)
     for name, make in {
         "manipulator, both legs, 2 obstacles": lambda slope, seed: (
             TrialSetup("manipulator", slope, (ObstacleSpec(260, 330), ObstacleSpec(340, 330)), 0.0, None, seed),
@@ -118,18 +121,22 @@ def slope_cost(repeats: int) -> None:
         "robot, AF, no obstacles": lambda slope, seed: (
             TrialSetup("robot", slope, (), 0.0, (300, 150), seed), [ActionCommand("AF")] * 3),
     }.items():
-        timed_trial(rig, *make(20.0, 0))  # JIT warm-up
-        ms, iters = {}, {}
-        for slope in (20.0, 24.0):
-            runs, its = [], []
-            for seed in range(1, repeats + 1):
-                parts = timed_trial(rig, *make(slope, seed))[2]
-                runs.append(parts["execute"] / 3 * 1000)
-                its.append(parts["flow_iterations"] / 3)
-            ms[slope], iters[slope] = statistics.median(runs), statistics.median(its)
-        print(f"  {name:38s} 20 deg {ms[20.0]:7.1f}  24 deg {ms[24.0]:7.1f}  ratio {ms[24.0] / ms[20.0]:.2f} (goal <= 2); "
-              f"flow iterations per action {iters[20.0]:.0f} vs {iters[24.0]:.0f} ({iters[24.0] / iters[20.0]:.2f}x), "
-              f"{1e3 * ms[20.0] / iters[20.0]:.0f} vs {1e3 * ms[24.0] / iters[24.0]:.0f} us each")
+        print(f"  {name}")
+        for model in ("relaxation", "two_layer"):
+            base = SimConfig()
+            rig = SimRig(dataclasses.replace(base, sand=dataclasses.replace(base.sand, flow_model=model)))
+            rig.connect()
+            timed_trial(rig, *make(20.0, 0))  # JIT warm-up
+            ms, iters = {}, {}
+            for slope in slopes:
+                runs, its = [], []
+                for seed in range(1, repeats + 1):
+                    parts = timed_trial(rig, *make(slope, seed))[2]
+                    runs.append(parts["execute"] / 3 * 1000)
+                    its.append(parts["flow_iterations"] / 3)
+                ms[slope], iters[slope] = statistics.median(runs), statistics.median(its)
+            cells = "  ".join(f"{s:g} deg {ms[s]:6.1f} ms ({iters[s]:.0f} steps)" for s in slopes)
+            print(f"    {model:11s} {cells}  24/20 {ms[24.0] / ms[20.0]:.2f}")
 
 
 def capture_workers(quick: bool) -> None:

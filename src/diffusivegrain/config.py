@@ -65,6 +65,11 @@ class SandParams(Section):
     flow_depth_mm: Pos = None
     relax: Annotated[float, Field(gt=0, le=1)] = None
     tol_mm: Pos = None
+    flow_model: Literal["relaxation", "two_layer"] = None
+    rolling_speed: Annotated[float, Field(gt=0, le=2)] = None
+    exchange_rate: Pos = None
+    release_rate: Annotated[float, Field(gt=0, le=1)] = None
+    bulk_density_g_cm3: Pos = None
     obstacle_friction_deg: Annotated[float, Field(gt=0, lt=90)] = None
     max_slope_deg: Annotated[float, Field(gt=0, lt=90)] = None
     groom_amplitude_mm: NonNeg = None

@@ -23,10 +23,20 @@ class SandConfig:
     # beads), L = 0.39 mm for d = 0.3 mm (h_stop = 1.2 mm at 24 deg). null/0: thickness-independent.
     thin_flow_stop_angle_deg: float = 32.76
     h_stop_length_mm: float | None = 0.39
-    flow_depth_mm: float = 5.0  # thickness of the flowing surface layer (~15 grain diameters)
+    # relaxation: single-layer flow rule (sim/sand.py); two_layer: a rolling layer over a static bed
+    # (sim/two_layer.py; not yet identified, so not the default: docs/simulator.md)
+    flow_model: str = "relaxation"
+    flow_depth_mm: float = 5.0  # relaxation: thickness of the flowing surface layer (~15 grain diameters)
     relax: float = 0.4
     tol_mm: float = 0.01
     obstacle_friction_deg: float = 27.0  # rock/PLA on glass beads, mu ~ 0.5: Coulomb friction of the base
+    # two_layer: rolling grains drift at rolling_speed x |grad E| cells per step; exchange_rate: the
+    # bed-rolling exchange per step per unit slope excess (BCRE's gamma, in steps); release_rate:
+    # share of a static surface's excess height over maximum stability that fails per step
+    rolling_speed: float = 0.7
+    exchange_rate: float = 5.0
+    release_rate: float = 0.5
+    bulk_density_g_cm3: float = 1.5  # two_layer: packed glass beads; a lighter body floats on the flow
     groom_amplitude_mm: float = 1.0  # random perturbation of the groomed surface
     groom_wavelength_mm: float = 60.0
 

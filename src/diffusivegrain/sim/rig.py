@@ -23,6 +23,7 @@ PARK_Y_MM = 2000.0  # gantry park position, beyond the camera's view
 # Version of the simulated physics and rendering: bump it with every change to sim/ that changes
 # what a trial produces (frames or ground truth), so trials from the old physics get new ids.
 # Edits that change no output (comments, refactors) keep it, and keep every captured trial.
+TWO_LAYER_KEYS = ("flow_model", "rolling_speed", "exchange_rate", "release_rate", "bulk_density_g_cm3")
 PHYSICS_VERSION = 5  # 5: planted legs hold their share of the weight; stance identified against FP and LP
 
 
@@ -43,8 +44,11 @@ class SimRig(Rig):
     def signature(self) -> str:
         """Physics and camera settings and :data:`PHYSICS_VERSION`: trials captured under other
         settings or another physics version get other ids, so a resumed capture never mixes them."""
-        blob = json.dumps({"config": dataclasses.asdict(self.cfg), "physics_version": PHYSICS_VERSION},
-                          sort_keys=True)
+        config = dataclasses.asdict(self.cfg)
+        if self.cfg.sand.flow_model == "relaxation":  # the two-layer settings play no part
+            for key in TWO_LAYER_KEYS:
+                del config["sand"][key]
+        blob = json.dumps({"config": config, "physics_version": PHYSICS_VERSION}, sort_keys=True)
         return "sim:" + hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     @property

@@ -289,7 +289,7 @@ class RockMap:
 
 
 class SandBed:
-    """The sand surface of the tank and its flow rule."""
+    """The sand surface of the tank and its flow rule (``sim.sand.flow_model: relaxation``)."""
 
     def __init__(
         self,
@@ -373,3 +373,20 @@ class SandBed:
 
     def is_flowing(self) -> bool:
         return bool(self.flowing.any())
+
+    def flowing_near(self, rows: slice, cols: slice) -> bool:
+        return bool(self.flowing[rows, cols].any())
+
+    def remove(self, rows: slice, cols: slice, depth_mm: np.ndarray) -> None:
+        """Sand cut from the surface."""
+        self.h[rows, cols] -= depth_mm
+
+    def add_rolling(self, rows: slice, cols: slice, depth_mm: np.ndarray) -> None:
+        """Loose sand landing on the surface (thrown by a leg): a moving layer, the bed's rest
+        surface unchanged."""
+        self.h[rows, cols] += depth_mm
+
+    def at_rest(self) -> None:
+        """The surface as it is now is at rest (a newly groomed bed)."""
+        self.mark_rest()
+        self.flowing[:] = 0

@@ -14,6 +14,7 @@ from ..geometry import DANGER_HALF_ANGLE, body_to_tank, wrap_angle
 from .config import SimConfig
 from .obstacles import Obstacle, collide, impact, resolve_contacts, rock_map
 from .sand import SandBed, fit_plane
+from .two_layer import RollingAtRocks, TwoLayerBed
 
 BODY_LEG_OFFSETS = {  # body frame (x right, y forward), in units of (leg_x, leg_y)
     "LF": (-1.0, 1.0), "RF": (1.0, 1.0), "LH": (-1.0, -1.0), "RH": (1.0, -1.0),
@@ -49,10 +50,16 @@ class SimWorld:
         s = cfg.sand
         self.cfg = cfg
         self.rng = rng
-        self.sand = SandBed(cfg.tank_mm, s.grid_mm, slope_deg, s.angle_of_repose_deg,
-                            s.angle_max_stability_deg, s.flow_depth_mm, s.relax, s.tol_mm,
-                            thin_stop_angle_deg=s.thin_flow_stop_angle_deg,
-                            h_stop_length_mm=s.h_stop_length_mm or 0.0)
+        if s.flow_model == "two_layer":
+            self.sand: SandBed | TwoLayerBed = TwoLayerBed(
+                cfg.tank_mm, s.grid_mm, slope_deg, s.angle_of_repose_deg, s.angle_max_stability_deg,
+                s.thin_flow_stop_angle_deg, s.h_stop_length_mm, s.rolling_speed, s.exchange_rate,
+                s.release_rate)
+        else:
+            self.sand = SandBed(cfg.tank_mm, s.grid_mm, slope_deg, s.angle_of_repose_deg,
+                                s.angle_max_stability_deg, s.flow_depth_mm, s.relax, s.tol_mm,
+                                thin_stop_angle_deg=s.thin_flow_stop_angle_deg,
+                                h_stop_length_mm=s.h_stop_length_mm or 0.0)
         self.obstacles: list[Obstacle] = []
         self.robot: Pose | None = None
         self.manipulator: Pose | None = None  # bar centre and heading of the leg pair
@@ -71,8 +78,7 @@ class SimWorld:
         field_ = cv2.resize(noise, (nx, ny), interpolation=cv2.INTER_CUBIC)
         field_ *= s.groom_amplitude_mm / max(field_.std(), 1e-9)
         self.sand.h[:] = field_ - field_.mean()
-        self.sand.mark_rest()
-        self.sand.flowing[:] = 0
+        self.sand.at_rest()
         self.sand.lost_mm3 = 0.0
         for _ in range(20):  # groomed = relaxed: no cell left steeper than it can rest
             self.sand.settle()
@@ -127,7 +133,7 @@ class SimWorld:
         vol = float(cut.sum() * dx * dx)
         if vol <= 0:
             return 0.0
-        h -= cut
+        self.sand.remove(*sl, cut)
         self._deposit(x, y, heading, plough_end - L.throw_distance_mm, vol)
         return vol
 
@@ -152,7 +158,7 @@ class SimWorld:
         landed = 0.0
         if a1 > a0 and b1 > b0:
             part = w[a0 - i0 : a1 - i0, b0 - j0 : b1 - j0]
-            self.sand.h[a0:a1, b0:b1] += part * (vol / (dx * dx))
+            self.sand.add_rolling(slice(a0, a1), slice(b0, b1), part * (vol / (dx * dx)))
             landed = float(part.sum())
         self.sand.lost_mm3 += vol * (1.0 - landed)
 
@@ -180,7 +186,10 @@ class SimWorld:
             it, moved, tracer = self.sand.relax(rocks, SETTLE_CHUNK)
             total_it += it
             total_moved += moved
-            disp, damping, slack = self._flow_mechanics(tracer)
+            if isinstance(tracer, RollingAtRocks):
+                disp, damping, slack = self._riding_mechanics(tracer)
+            else:
+                disp, damping, slack = self._flow_mechanics(tracer)
             slid = False
             for k, ob in enumerate(self.obstacles):
                 if not (slid_last[k] or self._flow_near(ob)):
@@ -245,6 +254,54 @@ class SimWorld:
                 damping[k] = f_drag / t
         return disp, damping, slack
 
+    def _riding_mechanics(self, rolling: RollingAtRocks) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The two-layer flow's obstacle mechanics: a body resting on rolling grains rides them,
+        resisted by what still holds it to the static bed beneath.
+
+        ``t``: the rolling grains' mean displacement over the obstacle's footprint and ring, ``r``
+        their mean thickness, ``c`` the share of those cells rolling (:class:`RollingAtRocks`).
+        The share of the weight the moving grains carry is their buoyancy on the part of the body
+        sunk in them, ``s = c min(1, rho_sand A min(r, embed) / m)`` (A the footprint): a printed
+        hemisphere, lighter than the sand it displaces, floats on a rolling layer as thick as its
+        burial; granite sinks through it and stays on the static bed.
+
+        Drive: the moving grains drag the base they carry by Coulomb friction, ``mu W cos(slope) s``,
+        and push its face with granular resistive force (Li, Zhang & Goldman 2013)
+        ``rft w r^2 / 2``. Resistance: friction of the part still on the static bed,
+        ``mu W cos(slope) (1 - s)``, the buried part below the rolling layer,
+        ``rft w max(embed - r, 0)^2 / 2``, and the weight's component against the motion. Over one
+        chunk the obstacle moves ``v = t (1 - F_r / F_d)``, clipped to [0, t]: never faster than
+        the grains. Returns the displacements, dampings and slacks for :func:`collide`."""
+        O = self.cfg.obstacle
+        K = len(self.obstacles)
+        disp = np.zeros((K, 2))
+        damping = np.zeros(K)
+        slack = np.zeros(K)
+        rft = O.rft_n_cm3 * 1e-3  # N/mm^3
+        mu = math.tan(math.radians(self.cfg.sand.obstacle_friction_deg))
+        rho_sand = self.cfg.sand.bulk_density_g_cm3
+        for k, ob in enumerate(self.obstacles):
+            t_vec = rolling.displacement[k]
+            t = math.hypot(*t_vec)
+            if t <= 0.0:
+                continue
+            weight = ob.mass_g * 1e-3 * G_M_S2
+            width = 2.0 * ob.radius
+            r = float(rolling.thickness[k])
+            area = ob.mass_g / (ob.density_g_cm3 * 2.0 / 3.0 * ob.radius * ob.height_ratio * 1e-3)  # mm^2
+            buoyant = rho_sand * 1e-3 * area * min(r, ob.embed_mm)  # g of sand displaced in the flow
+            share = float(rolling.cover[k]) * min(1.0, buoyant / ob.mass_g)
+            normal = mu * weight * self.sand.cos_phi
+            f_drive = normal * share + 0.5 * rft * width * min(r, max(ob.peak_height, 0.0)) ** 2
+            uy = t_vec[1] / t
+            f_res = max(normal * (1.0 - share) + 0.5 * rft * width * max(ob.embed_mm - r, 0.0) ** 2
+                        + uy * weight * self.sand.sin_phi, 0.0)  # up-slope motion lifts the weight
+            slack[k] = max(f_res - f_drive, 0.0)
+            if f_drive > f_res:
+                disp[k] = t_vec * (1.0 - f_res / f_drive)
+                damping[k] = f_drive / t
+        return disp, damping, slack
+
     def _move_in_tank(self, ob: Obstacle, ddx: float, ddy: float) -> None:
         ob.x = min(max(ob.x + ddx, ob.radius), self.cfg.tank_mm[0] - ob.radius)
         ob.y = min(max(ob.y + ddy, ob.radius), self.cfg.tank_mm[1] - ob.radius)
@@ -286,7 +343,7 @@ class SimWorld:
         r = ob.max_radius + 2 * dx
         j0, j1 = max(int((ob.x - r) / dx), 0), min(int((ob.x + r) / dx) + 1, self.sand.nx)
         i0, i1 = max(int((ob.y - r) / dx), 0), min(int((ob.y + r) / dx) + 1, self.sand.ny)
-        return bool(self.sand.flowing[i0:i1, j0:j1].any())
+        return self.sand.flowing_near(slice(i0, i1), slice(j0, j1))
 
     def _support_slide(self, ob: Obstacle) -> tuple[float, float]:
         """Rigid-body sliding: if the sand plane supporting the obstacle (least-squares fit over its
