@@ -90,7 +90,6 @@ sizes:
     policy:
       trials: {manipulation: 1, locomotion: 1, loco_manipulation: 1}
       ood: {trials: 1, slopes_deg: [20.0]}
-      references: [random]      # the upper bound costs minutes per trial on this physics; its tests cover it
       max_steps: {manipulation: 3, locomotion: 3, loco_manipulation: 3}
     deploy: {max_steps: 3}
     capture:

@@ -282,7 +282,9 @@ policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
     locomotion: {target_ahead_mm: [110.0, 170.0], target_side_mm: [0.0, 80.0], hazards: 2,
                  path_clearance_mm: 70.0, target_clearance_mm: 80.0}
     loco_manipulation: {target_ahead_mm: [0.0, 40.0], target_side_mm: [60.0, 100.0]}
-  references: [simulator, random]   # the upper bound (the simulator as world model) and the floor (random actions)
+  references: [random]        # reference rows: random (the floor, random actions) and/or simulator (the upper bound, the
+                              # simulator as world model; 5-60 s per planned step on this physics, so measured with
+                              # benchmarks/task_feasibility.py rather than in every repro)
   lockstep: 8                 # trials of a batch stepped together: one world-model call per tree level for all
   filmstrip_panels: 5
 

@@ -6,7 +6,7 @@ five levels, one residual block); ``after`` is the current ``train_env`` section
 validation items of the converted file (real action images, so a window lands where it does in
 training), with the eval sampler and step count each recipe is scored with::
 
-    OMP_NUM_THREADS=1 python benchmarks/bench_env_recipe.py [--data processed/manipulator.h5] [--repeats 5]
+    OMP_NUM_THREADS=1 python benchmarks/bench_env_recipe.py [--data processed/default/manipulator.h5] [--repeats 5]
 
 Prints the median over repeats and the after / before ratios.
 """
@@ -41,7 +41,7 @@ def _batch(items: list[dict]) -> dict[str, torch.Tensor]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", default="processed/manipulator.h5")
+    ap.add_argument("--data", default="processed/default/manipulator.h5")
     ap.add_argument("--params", default="params.yaml")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--train-steps", type=int, default=10)

@@ -9,7 +9,7 @@ from I_t and tracked into the label image (I_t plus the normalised change, as f_
 it); ``moving`` = the label is more than 5 mm from I_t. Prints the moved-obstacle and all-obstacle
 errors against no change, for each loss::
 
-    python benchmarks/pose_regressor.py [--data processed/manipulator.h5]
+    python benchmarks/pose_regressor.py [--data processed/default/manipulator.h5]
 """
 from __future__ import annotations
 
@@ -75,7 +75,7 @@ def main() -> None:
     from sklearn.ensemble import HistGradientBoostingRegressor
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", default="processed/manipulator.h5")
+    ap.add_argument("--data", default="processed/default/manipulator.h5")
     ap.add_argument("--params", default="params.yaml")
     a = ap.parse_args()
     sec = load_params(a.params)["train_env"]

@@ -1,4 +1,4 @@
-"""Stage augment: processed/robot.h5 -> processed/robot_augmented.h5 (params section ``augment``)."""
+"""Stage augment: processed/<size>/robot.h5 -> processed/<size>/robot_augmented.h5 (params section ``augment``)."""
 from __future__ import annotations
 
 import sys

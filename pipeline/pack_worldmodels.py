@@ -1,6 +1,6 @@
 """Stage pack_worldmodels: trained f_e + f_r -> the self-describing DiffusiveGRAIN model file.
 
-`models/worldmodels/diffusivegrain.pt` is all a planner, evaluation or deploy script needs
+`models/<size>/worldmodels/diffusivegrain.pt` is all a planner, evaluation or deploy script needs
 (`diffusivegrain.worldmodels.load_world_model(path)`); it also loads as `diffusivegrain_no_eaa`.
 """
 import sys
