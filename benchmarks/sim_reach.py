@@ -1,11 +1,14 @@
 """How far the simulated avalanche moves an obstacle the leg does not touch, by slope.
 
     python benchmarks/sim_reach.py [--slopes 16 20 22 24] [--seeds 4] [--json reports/simulator/reach.json]
+                                   [--sand flow_model=two_layer --sand exchange_rate=5 ...]
 
 One gantry leg ("left") excavates with its hub ``lead`` mm down-slope of a lone 25 mm hemisphere,
 ``lateral`` mm beside its axis. Per slope and placement: the obstacle's median displacement over
 ``--seeds`` groomed terrains and the share of trials in which the leg touched it; then a summary
-per slope: how far up-slope and beside the leg the avalanche alone still moves the obstacle 5 mm.
+per slope: how far up-slope and beside the leg the avalanche alone still moves the obstacle 5 mm,
+and the bare excavation's disturbed area and extent (cells that changed by more than 0.5 mm).
+``--sand`` overrides a field of ``sim.sand`` (e.g. the flow model) for this run only.
 Simulator ground truth: this describes the simulator, it reports no pipeline result.
 
 On slopes below the thick-layer angle of repose (``sim.sand.angle_of_repose_deg``, theta_1) sand
@@ -15,6 +18,7 @@ bed is metastable (Daerr & Douady 1999) and the failure spreads up-slope and sid
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 
@@ -50,6 +54,37 @@ def reach(rig: SimRig, slope: float, seeds: int) -> dict:
     return out
 
 
+def bare_excavation(rig: SimRig, slope: float, lead: float = 60.0) -> dict:
+    """The same action on a bed without obstacles: the disturbed area (cm2) and how far the
+    disturbance reaches down- and up-slope of the hub (mm)."""
+    x0, y0 = 300.0, 330.0
+    rig.reset(TrialSetup("manipulator", slope, (), 0.0, None, 100))
+    before = rig.world.sand.h.copy()
+    rig.execute(ActionCommand("left", (x0 + 75.0, y0 - lead), 0.0, park_after=True))
+    changed = np.abs(rig.world.sand.h - before) > 0.5
+    dx = rig.world.sand.dx
+    rows = np.nonzero(changed.any(axis=1))[0]
+    if not len(rows):
+        return {"area_cm2": 0.0, "down_slope_mm": 0.0, "up_slope_mm": 0.0}
+    hub = y0 - lead
+    return {"area_cm2": round(float(changed.sum()) * dx * dx / 100.0, 1),
+            "down_slope_mm": round(max(hub - rows.min() * dx, 0.0), 1),
+            "up_slope_mm": round(max((rows.max() + 1) * dx - hub, 0.0), 1)}
+
+
+def sand_overrides(pairs: list[str], sand) -> dict:
+    """``["key=value", ...]`` -> typed overrides of the ``SandConfig`` fields they name."""
+    fields = {f.name: f for f in dataclasses.fields(sand)}
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or key not in fields:
+            raise SystemExit(f"--sand {pair!r}: expected FIELD=VALUE with FIELD one of {sorted(fields)}")
+        current = getattr(sand, key)
+        out[key] = value if isinstance(current, str) else type(current)(value)
+    return out
+
+
 def summary(r: dict) -> tuple[str, str, str]:
     """Farthest lead (on the axis) and lateral offset at which the median move is >= MOVED_MM with no
     leg contact in any trial, and the largest single move without contact."""
@@ -65,12 +100,17 @@ def main() -> None:
     ap.add_argument("--slopes", type=float, nargs="+", default=[16.0, 20.0, 22.0, 24.0])
     ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--json", help="also write the placements and the summary here")
+    ap.add_argument("--sand", action="append", default=[], metavar="FIELD=VALUE",
+                    help="override a sim.sand field for this run (repeatable)")
     a = ap.parse_args()
     cfg = SimConfig()
+    overrides = sand_overrides(a.sand, cfg.sand)
+    cfg = dataclasses.replace(cfg, sand=dataclasses.replace(cfg.sand, **overrides))
     rig = SimRig(cfg)
     rig.connect()
-    results = {}
+    results, bare = {}, {}
     for slope in a.slopes:
+        bare[slope] = bare_excavation(rig, slope)
         r = results[slope] = reach(rig, slope, a.seeds)
         print(f"\nslope {slope:g} deg, {a.seeds} terrains per placement")
         print(f"{'lead mm':>7} {'lateral mm':>10} {'median move mm':>14} {'leg contact':>11}")
@@ -85,14 +125,19 @@ def main() -> None:
     for slope, r in results.items():
         up, side, big = summary(r)
         print(f"{slope:6g} {up:>15} {side:>14} {big:>13}")
+    print("\nbare excavation (hub 60 mm down-slope of the obstacle's place, no obstacle):")
+    for slope, b in bare.items():
+        print(f"{slope:6g} deg: {b['area_cm2']:.0f} cm2 disturbed, {b['down_slope_mm']:.0f} mm down-slope "
+              f"and {b['up_slope_mm']:.0f} mm up-slope of the hub")
     if a.json:
         out = {"source": "SIMULATED ground truth (benchmarks/sim_reach.py)", "physics_version": PHYSICS_VERSION,
-               "seeds": a.seeds,
+               "seeds": a.seeds, "sand_overrides": overrides,
                "theta_1_deg": cfg.sand.angle_of_repose_deg, "moved_mm": MOVED_MM, "slopes": {
                    f"{slope:g}": {"placements": [{"lead_mm": lead, "lateral_mm": lat, "median_move_mm": round(m, 2),
                                                   "leg_contact": round(c, 3)} for (lead, lat), (m, c, _) in r.items()],
                                   "summary": dict(zip(("up_slope_reach", "lateral_reach", "largest_move_without_contact"),
-                                                      summary(r)))} for slope, r in results.items()}}
+                                                      summary(r))),
+                                  "bare_excavation": bare[slope]} for slope, r in results.items()}}
         write_bytes_atomic(a.json, (json.dumps(out, indent=1) + "\n").encode())
 
 
