@@ -21,6 +21,11 @@ def test_dvc_repro_smoke(tmp_path):
                 "models/smoke/pose_diffusion/pose_diffusion.pt", "models/smoke/e2e/e2e_diffusion.pt",
                 "reports/smoke/table3.md", "reports/smoke/table3_metrics.json", "reports/smoke/fig10_error_vs_gap.png"):
         assert (repo / out).exists(), out
+    import json
+
+    eaa = json.loads((repo / "reports/smoke/table3_metrics.json").read_text())["eaa"]
+    assert eaa["eaa_n"] > 0 and eaa["eaa_change_mm_median"] >= 0.0  # what EAA changes, on the test samples
+    assert "EAA on these samples" in (repo / "reports/smoke/table3.md").read_text()
     for committed in (ROOT / "reports/default").iterdir():  # a smoke run never overwrites the default's reports
         assert (repo / "reports/default" / committed.name).read_bytes() == committed.read_bytes(), committed.name
     import mlflow

@@ -51,3 +51,24 @@ def test_effect_skips_states_without_a_robot():
     assert set(out) == {"eaa_region_shift_mm_median", "eaa_heading_shift_deg_median", "eaa_change_diff_mm_median",
                         "eaa_change_mm_median", "eaa_n"}
     assert all(np.isfinite(v) for v in out.values())
+
+
+def test_the_stage_reports_what_eaa_changes_on_the_test_samples(processed, tmp_path):
+    from diffusivegrain.evaluation.dataset_eval import load_samples
+    from diffusivegrain.evaluation.stage import eaa_line, eaa_on_samples
+    from diffusivegrain.worldmodels import DiffusiveGRAIN, InputSpec
+    from diffusivegrain.worldmodels.modelfile import save_world_model
+
+    data = processed / "experiment.h5"
+    torch.manual_seed(0)
+    model = DiffusiveGRAIN(tiny_env(), tiny_robot(), InputSpec.from_h5(data), {"env": "md5:e", "robot": "md5:r"})
+    file = save_world_model(tmp_path / "dg.pt", model)
+    params = {"evaluate_dataset": {"data": str(data), "methods": {"diffusivegrain": str(file), "no_change": None}},
+              "worldmodel": {"sampler": "ddim", "num_inference_steps": 2, "seed": 0, "batch_size": 8}}
+    samples = load_samples(data, "test")
+    out = eaa_on_samples(params, samples)
+    assert out["eaa_n"] == sum(s.state.robot is not None for s in samples) > 0
+    assert all(np.isfinite(v) for v in out.values())
+    assert f"medians over {int(out['eaa_n'])}" in eaa_line(out)
+    params["evaluate_dataset"]["methods"].pop("diffusivegrain")
+    assert eaa_on_samples(params, samples) == {}
