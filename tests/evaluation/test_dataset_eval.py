@@ -42,8 +42,10 @@ def test_table3_files_put_the_paper_beside_ours(processed, tmp_path):
     diffs = paired_differences(scores, n_boot=200)
     assert np.isclose(diffs["no_change"]["obstacle_diff_cm"], 1.0)
     assert np.isclose(diffs["no_change"]["obstacle_diff_lo_cm"], 1.0)
-    paths = write_table3(tmp_path, {k: v.summary(200) for k, v in scores.items()}, diffs, "note")
+    summ = {k: v.summary(200) for k, v in scores.items()}
+    paths = write_table3(tmp_path, summ, diffs, "note", val=summ)
     md = paths[0].read_text()
+    assert "Validation split" in md and md.count("| no change |") == 3  # test, paired, validation
     assert "SIMULATED" in md and "no change" in md
     paper = next(r for r in paper_reference()["table3"]["rows"] if r["method"] == "DiffusiveGRAIN")
     assert f"{paper['obstacle_cm']:.2f} ± {paper['obstacle_std_cm']:.2f}" in md

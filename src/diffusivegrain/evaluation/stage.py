@@ -98,7 +98,7 @@ def main(params: dict, track: bool = True) -> dict[str, Any]:
                "n_samples": {"test": info["n_samples"], "val": val_info["n_samples"]},
                "n_trials": {"test": info["n_trials"], "val": val_info["n_trials"]}, "eaa": eaa}
     with staged_outputs() as stage:  # the table's three files and its numbers land together
-        paths = write_table3(out, test, diffs, note, stage=stage)
+        paths = write_table3(out, test, diffs, note, stage=stage, val=val)
         stage(out / "table3_metrics.json").write_text(json_text(_finite(metrics)))
     if track:
         from ..tracking import stage_run

@@ -46,9 +46,10 @@ def paired_differences(scores: dict[str, MethodScores], reference: str = REFEREN
 
 
 def write_table3(out_dir: str | Path, summaries: dict[str, dict[str, float]], diffs: dict[str, dict[str, float]],
-                 note: str, stage=None) -> list[Path]:
+                 note: str, stage=None, val: dict[str, dict[str, float]] | None = None) -> list[Path]:
     """``table3.md``, ``.csv`` and ``.tex`` in ``out_dir``; rows in ``summaries``' order. ``stage``:
-    a ``utils.atomic.staged_outputs`` stager, to land them with the stage's other outputs."""
+    a ``utils.atomic.staged_outputs`` stager, to land them with the stage's other outputs. ``val``:
+    the validation split's summaries, shown in ``table3.md`` below the test table."""
     out_dir = Path(out_dir)
     paper = {r["method"]: r for r in paper_reference()["table3"]["rows"]}
     cols = ["method", "obstacle_cm", "obstacle_std_cm", "obstacle_ci_lo_cm", "obstacle_ci_hi_cm", "obstacle_n",
@@ -97,6 +98,14 @@ def write_table3(out_dir: str | Path, summaries: dict[str, dict[str, float]], di
             md.append(f"| {LABELS.get(name, name)} | " + " | ".join(
                 f"{_f(d[k + '_diff_cm'])} [{_f(d[k + '_diff_lo_cm'])}, {_f(d[k + '_diff_hi_cm'])}]"
                 for k in ("obstacle", "obstacle_moved", "robot")) + " |")
+    if val:
+        md += ["", "Validation split (the trials every method's choices were made on, never the test trials); "
+               "MAE in cm, [95 % bootstrap interval over trials]:", "",
+               "| method | obstacles | moved > 5 mm | robot position |", "|---|---|---|---|"]
+        for name, v in val.items():
+            md.append(f"| {LABELS.get(name, name)} | " + " | ".join(
+                f"{_f(v.get(k + '_cm'))} [{_f(v.get(k + '_ci_lo_cm'))}, {_f(v.get(k + '_ci_hi_cm'))}]"
+                if v.get(k + "_cm") is not None else "n/a" for k in ("obstacle", "obstacle_moved", "robot")) + " |")
     md.append("")
     paths = [out_dir / "table3.md", out_dir / "table3.csv", out_dir / "table3.tex"]
     for p, text in zip(paths, ["\n".join(md), buf.getvalue(), "\n".join(tex)]):
