@@ -288,6 +288,17 @@ class RockMap:
         return cls(none, np.zeros(shape), none.copy(), np.zeros((1, 2)), np.ones(1))
 
 
+def check_angles(slope_deg: float, angle_of_repose_deg: float, angle_max_stability_deg: float) -> None:
+    """The tank's slope and the material's angles, as every sand bed needs them."""
+    if not 0 <= slope_deg < angle_max_stability_deg:
+        raise ValueError(
+            f"sand bed: slope {slope_deg} deg must be in [0, sim.sand.angle_max_stability_deg = "
+            f"{angle_max_stability_deg})"
+        )
+    if angle_of_repose_deg > angle_max_stability_deg:
+        raise ValueError("sim.sand: angle_of_repose_deg must not exceed angle_max_stability_deg")
+
+
 class SandBed:
     """The sand surface of the tank and its flow rule (``sim.sand.flow_model: relaxation``)."""
 
@@ -305,13 +316,7 @@ class SandBed:
         thin_stop_angle_deg: float = 90.0,
         h_stop_length_mm: float = 0.0,
     ):
-        if not 0 <= slope_deg < angle_max_stability_deg:
-            raise ValueError(
-                f"sand bed: slope {slope_deg} deg must be in [0, sim.sand.angle_max_stability_deg = "
-                f"{angle_max_stability_deg})"
-            )
-        if angle_of_repose_deg > angle_max_stability_deg:
-            raise ValueError("sim.sand: angle_of_repose_deg must not exceed angle_max_stability_deg")
+        check_angles(slope_deg, angle_of_repose_deg, angle_max_stability_deg)
         self.dx = float(dx_mm)
         self.nx = int(round(size_mm[0] / dx_mm))
         self.ny = int(round(size_mm[1] / dx_mm))

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from .sand import _OFFS, RockMap
+from .sand import _OFFS, RockMap, check_angles
 ROLLING_MIN_MM = 1e-3  # a rolling layer thinner than this is captured (ends a flow)
 
 
@@ -314,13 +314,7 @@ class TwoLayerBed:
         release_rate: float = 0.5,
         max_steps: int = 4000,
     ):
-        if not 0 <= slope_deg < angle_max_stability_deg:
-            raise ValueError(
-                f"sand bed: slope {slope_deg} deg must be in [0, sim.sand.angle_max_stability_deg = "
-                f"{angle_max_stability_deg})"
-            )
-        if angle_of_repose_deg > angle_max_stability_deg:
-            raise ValueError("sim.sand: angle_of_repose_deg must not exceed angle_max_stability_deg")
+        check_angles(slope_deg, angle_of_repose_deg, angle_max_stability_deg)
         if thin_stop_angle_deg < angle_of_repose_deg:
             raise ValueError("sim.sand: thin_flow_stop_angle_deg must not be below angle_of_repose_deg")
         if h_stop_length_mm <= 0:

@@ -212,6 +212,13 @@ class SimWorld:
         self._update_obstacle_bases()
         return total_it, total_moved
 
+    def _mechanics_start(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
+        """Zeroed displacements, dampings and slacks per obstacle, the resistive-force coefficient
+        (N/mm^3) and the base's Coulomb coefficient: what both flow mechanics start from."""
+        K = len(self.obstacles)
+        return (np.zeros((K, 2)), np.zeros(K), np.zeros(K), self.cfg.obstacle.rft_n_cm3 * 1e-3,
+                math.tan(math.radians(self.cfg.sand.obstacle_friction_deg)))
+
     def _flow_mechanics(self, tracer: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Each obstacle's displacement in the flow, from the surface layer's displacement t (the
         tracer displacement, counted once per transferred volume) and a force balance.
@@ -225,13 +232,7 @@ class SimWorld:
         the weight's down-slope component along the motion. Balance: ``v = t (1 - F_r / F_d)``,
         0 when the flow cannot overcome the resistance. Returns the displacements, the dampings
         ``F_d / |t|`` (N/mm) and the slacks ``max(F_r - F_d, 0)`` (N) for :func:`collide`."""
-        O = self.cfg.obstacle
-        K = len(self.obstacles)
-        disp = np.zeros((K, 2))
-        damping = np.zeros(K)
-        slack = np.zeros(K)
-        rft = O.rft_n_cm3 * 1e-3  # N/mm^3
-        mu = math.tan(math.radians(self.cfg.sand.obstacle_friction_deg))
+        disp, damping, slack, rft, mu = self._mechanics_start()
         moved_layer = np.abs(self.sand.h - self.sand.h_rest)
         dx = self.sand.dx
         for k, ob in enumerate(self.obstacles):
@@ -272,13 +273,7 @@ class SimWorld:
         ``rft w max(embed - r, 0)^2 / 2``, and the weight's component against the motion. Over one
         chunk the obstacle moves ``v = t (1 - F_r / F_d)``, clipped to [0, t]: never faster than
         the grains. Returns the displacements, dampings and slacks for :func:`collide`."""
-        O = self.cfg.obstacle
-        K = len(self.obstacles)
-        disp = np.zeros((K, 2))
-        damping = np.zeros(K)
-        slack = np.zeros(K)
-        rft = O.rft_n_cm3 * 1e-3  # N/mm^3
-        mu = math.tan(math.radians(self.cfg.sand.obstacle_friction_deg))
+        disp, damping, slack, rft, mu = self._mechanics_start()
         rho_sand = self.cfg.sand.bulk_density_g_cm3
         for k, ob in enumerate(self.obstacles):
             t_vec = rolling.displacement[k]
