@@ -347,14 +347,17 @@ class SimWorld:
         gx, gy, n = fit_plane(self.sand.h, ob.x, ob.y, ob.max_radius + dx, dx)
         if n < 6:
             return 0.0, 0.0
-        ex = self.sand.cos_phi * gx
+        # the fitted plane's normal in the world frame (tank tilted by phi about x): (-gx, -gy cos - sin,
+        # cos - gy sin); its incline's tangent is the horizontal part over the vertical part
+        ex = gx
         ey = self.sand.sin_phi + self.sand.cos_phi * gy
-        tan_s = math.hypot(ex, ey)
+        tan_s = math.hypot(ex, ey) / max(self.sand.cos_phi - self.sand.sin_phi * gy, 1e-6)
         tan_f = math.tan(math.radians(self.cfg.sand.obstacle_friction_deg))
         if tan_s <= tan_f:
             return 0.0, 0.0
         dist = min(dx, dx * (tan_s - tan_f) / tan_f)
-        return -dist * ex / tan_s, -dist * ey / tan_s
+        norm = math.hypot(ex, ey)
+        return -dist * ex / norm, -dist * ey / norm
 
     def leg_hits(self, x: float, y: float, heading: float, furrow: bool = False) -> list[int]:
         """Obstacles whose footprint the leg's sweep (arc chord x leg width) touches; with
