@@ -6,13 +6,15 @@
     python benchmarks/calibrate_sim.py --no-fit --json reports/simulator/calibration.json
                                                        # the configured values: targets, validation, sensitivity (~2 min)
 
-The paper does not give the obstacles' make-up (infill, burial), the sand-obstacle drag, the
-leg's placement relative to the obstacle pair, the leg's stride, a planted leg's resistance or the
-robot's centre of mass. Each is identified here within
+The paper does not give the obstacles' make-up (infill, burial), their base friction on the sand,
+the sand-obstacle drag, the leg's placement relative to the obstacle pair, the leg's stride, a
+planted leg's resistance or the robot's centre of mass. Each is identified here within
 declared physical bounds (``PARAMS``, with the source of each bound) against the calibration
-targets and only those (``TARGETS``): the Fig. 3 fore-aft ratios at 0 and 2 cm (paper text) and
+targets and only those (``TARGETS``): the Fig. 3 fore-aft ratios at 0 and 2 cm (paper text),
 the robot's AF, FP and LP fore-aft changes (authors' draft plot data), all read from
-``diffusivegrain.reporting.paper_reference()``. Everything under "validation" is measured
+``diffusivegrain.reporting.paper_reference()``, and the untouched move the paper's title states
+(``UNTOUCHED``: an obstacle the leg does not touch, 60-80 mm up-slope of a gantry-leg excavation
+at 20 deg, moves at least 10 mm). Everything under "validation" is measured
 afterwards and never enters the fit; Tables 1-3 and Fig. 10 are never looked at.
 
 Simulator ground truth is used throughout: this identifies the simulator, it reports no
@@ -27,15 +29,20 @@ import json
 import math
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from diffusivegrain.capture.protocols import pre_robot, pre_spacing
+from diffusivegrain.config import load_params
 from diffusivegrain.reporting import paper_reference
 from diffusivegrain.rig import ActionCommand, ObstacleSpec, TrialSetup
 from diffusivegrain.sim import SimConfig, SimRig
 from diffusivegrain.sim.rig import PHYSICS_VERSION
 from diffusivegrain.utils.atomic import write_bytes_atomic
+
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @dataclass(frozen=True)
@@ -53,6 +60,9 @@ PARAMS = (
           "Prusa/Cura) gives ~0.25; a solid print 1.0"),
     Param("sim.obstacle.embed_mm", 0.0, 8.0, (1.0, 3.0, 6.0),
           "placed on the surface (0) to pressed in by a third of its 25 mm height (8 mm)"),
+    Param("sim.sand.obstacle_friction_deg", 24.0, 28.8, (),
+          "Coulomb friction of a PLA or granite base on dry glass beads, mu 0.45-0.55 (24.2-28.8 deg); "
+          "at least 24 deg, the steepest bed the rig runs (Table 2), on which a placed obstacle must rest"),
     Param("sim.obstacle.rft_n_cm3", 0.02, 0.5, (0.05, 0.15, 0.4),
           "resistive-force coefficient alpha for dry granular media, Li, Zhang & Goldman 2013 "
           "(Science 339, 1408, Fig. 2: loosely to closely packed 0.3 mm glass beads, ~0.05-0.3 N/cm^3); "
@@ -80,6 +90,11 @@ TARGETS = {
     "robot_FP_fore_aft_mm": 10.0 * float(_REF["robot_fore_aft_cm"]["FP"]),
     "robot_LP_fore_aft_mm": 10.0 * float(_REF["robot_fore_aft_cm"]["LP"]),
 }
+UNTOUCHED = {"slope_deg": 20.0, "leads_mm": (60.0, 80.0), "radius_mm": 25.0, "min_move_mm": 10.0,
+             "source": "the paper's title and Sec. 1: the leg's excavation sets off an avalanche that "
+                       "repositions rocks it does not touch; the distance is the region where the "
+                       "sand fails up-slope of one excavation at 20 deg (the bare excavation in sim_reach.py)"}
+TARGETS["untouched_move_mm"] = UNTOUCHED["min_move_mm"]
 STANCE_ACTIONS = ("FP", "LP")  # calibration; RP, LFE and RFE stay for validation
 ROBOT_DRAFT_MM = {a: 10.0 * float(v) for a, v in _REF["robot_fore_aft_cm"].items() if a != "source"}
 
@@ -136,6 +151,52 @@ def robot_changes(values: dict, trials: int, slope=20.0, actions=None) -> dict:
     return {a: {"fore_aft_mm": float(np.mean([v[0] for v in vs])),
                 "lateral_mm": float(np.mean([abs(v[1]) for v in vs])),
                 "heading_deg": float(np.mean([abs(v[2]) for v in vs]))} for a, vs in acc.items()}
+
+
+def untouched_move(values: dict, seeds: int) -> dict:
+    """A lone hemisphere, one gantry leg ("left") excavating with its hub ``lead`` mm down-slope on
+    its axis (the geometry of ``sim_reach.py``): per lead, the median move (mm) over the terrains in
+    which the leg did not touch it, and the smaller of those medians (the calibrated quantity)."""
+    rig = SimRig(sim_config(values))
+    rig.connect()
+    x0, y0 = 300.0, 330.0
+    out: dict = {}
+    for lead in UNTOUCHED["leads_mm"]:
+        free = []
+        for seed in range(seeds):
+            rig.reset(TrialSetup("manipulator", UNTOUCHED["slope_deg"],
+                                 (ObstacleSpec(x0, y0, radius_mm=UNTOUCHED["radius_mm"]),), 0.0, None, 100 + seed))
+            o0 = rig.ground_truth()["obstacles"][0]
+            res = rig.execute(ActionCommand("left", (x0 + 75.0, y0 - lead), 0.0, park_after=True))
+            o1 = rig.ground_truth()["obstacles"][0]
+            if not any(e.startswith("leg_obstacle_contact") for e in res.events):
+                free.append(math.hypot(o1["x"] - o0["x"], o1["y"] - o0["y"]))
+        out[f"hub_{lead:g}mm"] = float(np.median(free)) if free else 0.0
+    out["untouched_move_mm"] = min(out[f"hub_{lead:g}mm"] for lead in UNTOUCHED["leads_mm"])
+    return out
+
+
+def fit_friction(values: dict, seeds: int, log) -> tuple[dict, dict]:
+    """The untouched move falls as the base friction rises: bisection for the largest friction angle
+    inside the bounds whose untouched move still meets the target (the least mobile obstacle the
+    title's claim allows). Returns the values and the untouched-move measurement at the fit."""
+    p = next(q for q in PARAMS if q.key == "sim.sand.obstacle_friction_deg")
+    target = TARGETS["untouched_move_mm"]
+    r = untouched_move({**values, p.key: p.low}, seeds)
+    log(f"  friction {p.low:.2f} deg: untouched move {r['untouched_move_mm']:.1f} mm")
+    if r["untouched_move_mm"] < target:
+        log("  the target is not met anywhere inside the bounds: the lower bound is kept")
+        return {**values, p.key: p.low}, r
+    lo, hi, best = p.low, p.high, r
+    for _ in range(6):
+        mid = 0.5 * (lo + hi)
+        m = untouched_move({**values, p.key: mid}, seeds)
+        log(f"  friction {mid:.2f} deg: untouched move {m['untouched_move_mm']:.1f} mm")
+        if m["untouched_move_mm"] >= target:
+            lo, best = mid, m
+        else:
+            hi = mid
+    return {**values, p.key: round(lo, 2)}, best
 
 
 def spacing_loss(r: dict) -> float:
@@ -289,7 +350,7 @@ def excavation(cfg: SimConfig, slope: float, y_mm: float, disturbed_mm: float = 
             "flow_iterations": int(w.sand.flow_iterations - iters0)}
 
 
-def sensitivity(values: dict, repeats: int, trials: int) -> dict:
+def sensitivity(values: dict, repeats: int, trials: int, seeds: int) -> dict:
     """Change of each target for a step of 10 % of each parameter's bounded range."""
     out = {}
     base_s = spacing_ratios(values, repeats)
@@ -301,6 +362,9 @@ def sensitivity(values: dict, repeats: int, trials: int) -> dict:
             v = values[p.key] - 0.1 * (p.high - p.low)
         moved = {**values, p.key: v}
         row = {"step": v - values[p.key]}
+        if p.key == "sim.sand.obstacle_friction_deg":
+            row["untouched_move_mm"] = (untouched_move(moved, seeds)["untouched_move_mm"]
+                                        - untouched_move(values, seeds)["untouched_move_mm"])
         if p.key == "sim.robot.stride_mm":
             row["robot_AF_fore_aft_mm"] = robot_changes(moved, trials, actions=("AF",))["AF"]["fore_aft_mm"] - base_af
         elif p.key.startswith("sim.robot."):
@@ -317,17 +381,20 @@ def sensitivity(values: dict, repeats: int, trials: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="2 repeats per cell, 2 robot trials per action")
+    ap.add_argument("--quick", action="store_true",
+                    help="2 repeats per cell, 2 robot trials per action, 2 terrains per untouched-move lead")
     ap.add_argument("--json", help="also write the report here")
     ap.add_argument("--no-fit", action="store_true",
                     help="evaluate the configured values (params.yaml's sim section) instead of fitting them")
     args = ap.parse_args()
-    repeats, trials = (2, 2) if args.quick else (3, 3)
+    repeats, trials, seeds = (2, 2, 2) if args.quick else (3, 3, 4)
     t0 = time.perf_counter()
     log = print
     cfg = SimConfig()
-    start = {"sim.obstacle.print_fill": cfg.obstacle.print_fill, "sim.obstacle.embed_mm": cfg.obstacle.embed_mm,
-             "sim.obstacle.rft_n_cm3": cfg.obstacle.rft_n_cm3, "pre_spacing.leg_offset_mm": 40.0,
+    start = {"sim.sand.obstacle_friction_deg": cfg.sand.obstacle_friction_deg,
+             "sim.obstacle.print_fill": cfg.obstacle.print_fill, "sim.obstacle.embed_mm": cfg.obstacle.embed_mm,
+             "sim.obstacle.rft_n_cm3": cfg.obstacle.rft_n_cm3, "pre_spacing.leg_offset_mm": float(
+                 load_params(ROOT / "params.yaml")["capture"]["protocols"]["pre_spacing"]["leg_offset_mm"]),
              "sim.robot.stride_mm": cfg.robot.stride_mm,
              "sim.robot.passive_drag_ratio": cfg.robot.passive_drag_ratio,
              "sim.robot.com_height_mm": cfg.robot.com_height_mm}
@@ -336,11 +403,16 @@ def main() -> None:
         log("\n## The configured values, not fitted")
         fitted = start
         fit_r = spacing_ratios(fitted, repeats)
+        untouched = untouched_move(fitted, seeds)
         af = robot_changes(fitted, trials, actions=("AF",))["AF"]["fore_aft_mm"]
         stance = robot_changes(fitted, trials, actions=STANCE_ACTIONS)
     else:
+        log("\n## Fit: base friction -> untouched move 60-80 mm up-slope of an excavation at 20 deg")
+        fitted, untouched = fit_friction(start, seeds, log)
         log("\n## Fit: obstacle mechanics and leg placement -> Fig. 3 fore-aft ratios at 0 and 2 cm")
-        fitted, fit_r = fit_spacing(start, repeats, log)
+        fitted, fit_r = fit_spacing(fitted, repeats, log)
+        log("\n## Refit: base friction -> untouched move, at the fitted obstacle mechanics")
+        fitted, untouched = fit_friction(fitted, seeds, log)
         log("\n## Fit: stride -> robot AF fore-aft")
         fitted, af = fit_stride(fitted, trials, log)
         log("\n## Fit: planted-leg resistance and centre of mass -> robot FP and LP fore-aft")
@@ -353,6 +425,8 @@ def main() -> None:
                                    for p in PARAMS},
                     "calibration": {"fore_aft_ratio_0cm": [fit_r["fore_aft_ratio_0cm"], TARGETS["fore_aft_ratio_0cm"]],
                                     "fore_aft_ratio_2cm": [fit_r["fore_aft_ratio_2cm"], TARGETS["fore_aft_ratio_2cm"]],
+                                    "untouched_move_mm": [untouched["untouched_move_mm"], TARGETS["untouched_move_mm"]],
+                                    "untouched_move_by_hub_mm": {k: v for k, v in untouched.items() if k.startswith("hub_")},
                                     "robot_AF_fore_aft_mm": [af, TARGETS["robot_AF_fore_aft_mm"]],
                                     **{f"robot_{a}_fore_aft_mm": [stance[a]["fore_aft_mm"], TARGETS[f"robot_{a}_fore_aft_mm"]]
                                        for a in STANCE_ACTIONS}}}
@@ -370,7 +444,7 @@ def main() -> None:
     val["sand"] = sand_checks()
     report["validation"] = val
     log("\n## Sensitivity (change of each target per 10 % of the parameter's range)")
-    report["sensitivity"] = sensitivity(fitted, repeats, trials)
+    report["sensitivity"] = sensitivity(fitted, repeats, trials, seeds)
     report["seconds"] = time.perf_counter() - t0
     log(json.dumps(report, indent=1, default=float))
     if args.json:

@@ -63,6 +63,37 @@ def test_heavier_and_deeper_obstacles_resist_the_flow_more():
     assert heavy < 0.8 * light and buried < 0.8 * light
 
 
+@pytest.mark.parametrize("slope", [16.0, 20.0, 24.0])
+def test_an_obstacle_slides_where_its_support_is_steeper_than_its_base_friction(slope):
+    """On a level-surfaced (groomed) bed the support's incline is the tank's: the obstacle holds
+    with a friction angle just above the slope and slides just below it. The test is on the
+    incline's tangent, so it fails if the along-surface gradient (the incline's sine) were used."""
+    import dataclasses
+
+    base = SimConfig()
+    for friction, slides in ((slope + 0.4, False), (slope - 0.4, True)):
+        cfg = dataclasses.replace(base, sand=dataclasses.replace(base.sand, obstacle_friction_deg=friction))
+        rig = SimRig(cfg)
+        rig.connect()
+        rig.reset(TrialSetup("manipulator", slope, (ObstacleSpec(300.0, 300.0),), 0.0, None, 0))
+        world = rig._require()
+        world.sand.h[:] = world.sand.h.mean()  # a flat surface: only the tank's tilt remains
+        sx, sy = world._support_slide(world.obstacles[0])
+        assert (math.hypot(sx, sy) > 0.0) == slides, friction
+        if slides:
+            assert sy < 0.0 and abs(sx) < 1e-9  # straight down-slope
+
+
+def test_the_simulator_defaults_are_the_configured_params():
+    """Benchmarks and calibration build ``SimConfig()``; it must be the simulator the stages run."""
+    from pathlib import Path
+
+    from diffusivegrain.config import load_params
+
+    params = load_params(Path(__file__).resolve().parents[2] / "params.yaml")
+    assert SimConfig.from_dict(params["sim"]) == SimConfig()
+
+
 def test_an_obstacle_on_the_furrow_is_ploughed_along():
     rig = SimRig(SimConfig())
     rig.connect()

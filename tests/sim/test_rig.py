@@ -83,7 +83,7 @@ def test_a_manipulator_trial_starts_with_the_gantry_parked_out_of_view(rig):
 def test_obstacle_near_the_leg_moves_centimetres(rig):
     _, gt = run_manipulator(rig, 1, [ObstacleSpec(300, 315)])  # 5 cm up-slope of the hub, no contact
     o = gt["obstacles"][0]
-    assert 20 < math.hypot(o["x"] - 300, o["y"] - 315) < 120
+    assert 10 < math.hypot(o["x"] - 300, o["y"] - 315) < 120  # at least the untouched-move target
 
 
 def test_terrain_memory_same_pose_same_action_different_outcome(rig):

@@ -95,11 +95,12 @@ def test_a_disturbance_on_a_level_bed_spreads_round():
 def test_a_hemisphere_on_flowing_sand_rides_it_and_granite_lags():
     moved = {}
     for kind, fill in (("light", 0.25), ("granite", None)):
-        w = SimWorld(TWO_LAYER, 20.0, np.random.default_rng(5))
+        cfg = dataclasses.replace(TWO_LAYER, obstacle=dataclasses.replace(TWO_LAYER.obstacle, print_fill=fill or 1.0))
+        w = SimWorld(cfg, 20.0, np.random.default_rng(5))
         w.groom()
-        ob = Obstacle.make(300.0, 300.0, "hemisphere", 25.0, 0, TWO_LAYER.obstacle)
+        ob = Obstacle.make(300.0, 300.0, "hemisphere", 25.0, 0, cfg.obstacle)
         if fill is None:
-            ob.density_g_cm3 = TWO_LAYER.obstacle.rock_density_g_cm3
+            ob.density_g_cm3 = cfg.obstacle.rock_density_g_cm3
         w.place_obstacle(ob)
         # a thick rolling layer around and up-slope of it
         rows, cols = slice(50, 72), slice(52, 68)

@@ -29,7 +29,7 @@ class SandConfig:
     flow_depth_mm: float = 5.0  # relaxation: thickness of the flowing surface layer (~15 grain diameters)
     relax: float = 0.4
     tol_mm: float = 0.01
-    obstacle_friction_deg: float = 27.0  # rock/PLA on glass beads, mu ~ 0.5: Coulomb friction of the base
+    obstacle_friction_deg: float = 25.12  # Coulomb friction of a rock/PLA base on glass beads; identified
     # two_layer: rolling grains drift at rolling_speed x |grad E| cells per step; exchange_rate: the
     # bed-rolling exchange per step per unit slope excess (BCRE's gamma, in steps); release_rate:
     # share of a static surface's excess height over maximum stability that fails per step
@@ -46,7 +46,7 @@ class ObstacleConfig:
     """Make-up and mechanics of the obstacles (declared bounds and sources: benchmarks/calibrate_sim.py)."""
 
     pla_density_g_cm3: float = 1.24  # printed hemispheres: PLA (NatureWorks Ingeo 4043D datasheet)
-    print_fill: float = 0.25  # solid fraction of a printed hemisphere (walls + infill); identified
+    print_fill: float = 0.5  # solid fraction of a printed hemisphere (walls + infill); identified
     rock_density_g_cm3: float = 2.65  # irregular rocks: granite
     embed_mm: float = 3.0  # burial of a placed obstacle below the sand surface; identified
     # granular resistive-force coefficient (Li, Zhang & Goldman 2013): horizontal stress per depth
