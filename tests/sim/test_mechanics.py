@@ -191,11 +191,13 @@ def test_the_chassis_keeps_obstacles_out_from_under_it():
     world = rig._require()
     ob = world.obstacles[0]
     ob.x, ob.y = 300.0, 365.0
-    assert world.clear_robot_body()
+    assert world.clear_robot_body() == [0]
     assert ob.y == pytest.approx(300.0 + 75.0 + ob.max_radius) and ob.x == pytest.approx(300.0)
-    assert not world.clear_robot_body()  # already clear: nothing moves
+    assert world.clear_robot_body() == []  # already clear: nothing moves
+    pushed = False
     for _ in range(3):  # walk forward into it
-        rig.execute(ActionCommand("AF"))
+        res = rig.execute(ActionCommand("AF"))
+        pushed |= "chassis_obstacle_contact:0" in res.events
         gt = rig.ground_truth()
         rx, ry, phi = gt["robot"]
         o = gt["obstacles"][0]
@@ -203,3 +205,4 @@ def test_the_chassis_keeps_obstacles_out_from_under_it():
         v = (o["x"] - rx) * math.cos(phi) + (o["y"] - ry) * math.sin(phi)
         gap = math.hypot(max(abs(u) - 75.0, 0.0), max(abs(v) - 75.0, 0.0))
         assert gap >= o["radius"] - 1e-6
+    assert pushed  # walking onto it is recorded as the chassis' contact

@@ -301,17 +301,17 @@ class SimWorld:
         ob.x = min(max(ob.x + ddx, ob.radius), self.cfg.tank_mm[0] - ob.radius)
         ob.y = min(max(ob.y + ddy, ob.radius), self.cfg.tank_mm[1] - ob.radius)
 
-    def clear_robot_body(self) -> bool:
+    def clear_robot_body(self) -> list[int]:
         """The chassis is rigid and rides lower than any obstacle's top: an obstacle whose footprint
         reaches under it is pushed out through the nearest face (then obstacle contacts are
-        resolved again). True if any obstacle moved."""
+        resolved again). Returns the indices of the obstacles it pushed (empty: none)."""
         if self.robot is None or self.flipped or not self.obstacles:
-            return False
+            return []
         R, p = self.cfg.robot, self.robot
         c, s_ = math.cos(p.phi), math.sin(p.phi)
         hx, hy = R.width_mm / 2, R.length_mm / 2
-        moved = False
-        for ob in self.obstacles:
+        moved: list[int] = []
+        for k, ob in enumerate(self.obstacles):
             dx, dy = ob.x - p.x, ob.y - p.y
             u, v = dx * s_ - dy * c, dx * c + dy * s_  # body frame: u right, v forward
             r = ob.max_radius
@@ -328,7 +328,7 @@ class SimWorld:
             else:
                 du, dv = 0.0, math.copysign(r - qv, v)
             self._move_in_tank(ob, du * s_ + dv * c, -du * c + dv * s_)
-            moved = True
+            moved.append(k)
         if moved:
             resolve_contacts(self.obstacles)
         return moved
@@ -454,7 +454,8 @@ class SimWorld:
             if p < self.cfg.leg.passes - 1:
                 self.settle(max_chunks=self.cfg.leg.pass_settle_chunks)
         self.robot = self._moved(self.robot, du)
-        self.clear_robot_body()  # the chassis shoves what it walked onto
+        for k in self.clear_robot_body():  # the chassis shoves what it walked onto
+            rep.events.append(f"chassis_obstacle_contact:{k}")
         rep.flow_iterations, rep.moved_mm3 = self.settle()
         return rep
 
