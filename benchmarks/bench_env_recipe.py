@@ -23,7 +23,7 @@ import torch
 from diffusivegrain.config import deep_merge, load_params
 from diffusivegrain.datasets import DepthActionDataset
 from diffusivegrain.datasets.h5io import open_h5
-from diffusivegrain.predictors.checkpoint import build_predictor
+from diffusivegrain.predictors.model_file import build_predictor
 from diffusivegrain.predictors.normalizer import Normalizer
 from diffusivegrain.predictors.unet import count_parameters
 from diffusivegrain.training.stages import _eval_predict_kw, predictor_config

@@ -62,7 +62,7 @@ def untrained_diffusivegrain(params: dict, **options):
     from diffusivegrain.datasets.action_image import ActionImageSpec
     from diffusivegrain.geometry import ACTION_IDS
     from diffusivegrain.predictors import Normalizer
-    from diffusivegrain.predictors.checkpoint import build_predictor
+    from diffusivegrain.predictors.model_file import build_predictor
     from diffusivegrain.worldmodels import DiffusiveGRAIN, InputSpec
 
     res = int(params["convert"]["resolution"])

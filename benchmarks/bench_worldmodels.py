@@ -42,7 +42,7 @@ def training_rates(params: dict, steps: int = 5) -> dict[str, float]:
     from torch.utils.data import DataLoader
 
     from diffusivegrain.datasets import DepthActionDataset
-    from diffusivegrain.predictors.checkpoint import build_predictor
+    from diffusivegrain.predictors.model_file import build_predictor
     from diffusivegrain.predictors.normalizer import Normalizer
     from diffusivegrain.training.pose_data import PoseDataset
     from diffusivegrain.training.pose_stages import part_config

@@ -4,7 +4,7 @@ A gradient-boosted regressor (scikit-learn's HistGradientBoostingRegressor, one 
 maps, for each obstacle read from I_t, its offset from each active leg hub, the action (leg
 group, heading, slope), its nearest neighbour's offset and its own position to its move (label
 position minus I_t position). It is trained on the train split of a converted file and scored on
-the validation split exactly as ``predictors.metrics.obstacle_errors`` scores f_e: obstacles read
+the validation split exactly as ``training.metrics.obstacle_errors`` scores f_e: obstacles read
 from I_t and tracked into the label image (I_t plus the normalised change, as f_e's metrics read
 it); ``moving`` = the label is more than 5 mm from I_t. Prints the moved-obstacle and all-obstacle
 errors against no change, for each loss::
@@ -24,8 +24,8 @@ from diffusivegrain.config import load_params
 from diffusivegrain.datasets import DepthActionDataset
 from diffusivegrain.datasets.h5io import open_h5
 from diffusivegrain.geometry import ACTION_NAMES, leg_hubs
-from diffusivegrain.predictors.metrics import GATE_MM, MOVED_MM, track_obstacles
 from diffusivegrain.predictors.normalizer import Normalizer
+from diffusivegrain.predictors.poses import GATE_MM, MOVED_MM, track_obstacles
 from diffusivegrain.vision import poses_from_height
 
 

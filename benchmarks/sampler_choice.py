@@ -19,8 +19,9 @@ import h5py
 import numpy as np
 
 from diffusivegrain.datasets import DepthActionDataset
-from diffusivegrain.predictors.checkpoint import load_predictor
-from diffusivegrain.predictors.metrics import GATE_MM, MOVED_MM, _label_mm, _predict_mm, _stack, track_obstacles
+from diffusivegrain.predictors.model_file import load_predictor
+from diffusivegrain.predictors.poses import GATE_MM, MOVED_MM, track_obstacles
+from diffusivegrain.training.metrics import _label_mm, _predict_mm, _stack
 from diffusivegrain.vision import poses_from_height
 
 

@@ -43,7 +43,7 @@ def train_seed(params: dict, seed: int, out: Path) -> dict:
     from torch.utils.data import ConcatDataset
 
     from diffusivegrain.datasets import DepthActionDataset
-    from diffusivegrain.predictors.checkpoint import files_hash
+    from diffusivegrain.predictors.model_file import files_hash
     from diffusivegrain.predictors.normalizer import Normalizer
     from diffusivegrain.vision import poses_from_height
 

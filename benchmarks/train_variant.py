@@ -27,9 +27,9 @@ import h5py
 
 from diffusivegrain.config import deep_merge, load_params
 from diffusivegrain.datasets import DepthActionDataset
-from diffusivegrain.predictors.checkpoint import file_hash, load_predictor
-from diffusivegrain.predictors.metrics import env_metrics
+from diffusivegrain.predictors.model_file import file_hash, load_predictor
 from diffusivegrain.predictors.normalizer import Normalizer
+from diffusivegrain.training.metrics import env_metrics
 from diffusivegrain.training.stages import STAGES, run_stage
 from diffusivegrain.vision import poses_from_height
 

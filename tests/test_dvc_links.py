@@ -23,7 +23,7 @@ RESUME = textwrap.dedent("""\
     from pathlib import Path
     from diffusivegrain.capture import build_plan, run_capture
     from diffusivegrain.config import load_params
-    from diffusivegrain.predictors.checkpoint import epoch_path, prune_checkpoints
+    from diffusivegrain.training.checkpoints import epoch_path, prune_checkpoints
     from diffusivegrain.rig.factory import rig_from_params
     from diffusivegrain.utils.atomic import write_bytes_atomic, write_json_atomic
 

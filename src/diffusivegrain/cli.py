@@ -153,7 +153,7 @@ class PredictInputError(ProjectError, ValueError):
 
 def model_input_spec(path: str | Path):
     """The input spec a predictor file was trained on (files from before it was saved have none)."""
-    from .predictors.checkpoint import load_checkpoint
+    from .predictors.model_file import load_checkpoint
     from .worldmodels.spec import InputSpec
 
     d = load_checkpoint(path).get("input_spec")

@@ -3,7 +3,7 @@ import pytest
 
 from diffusivegrain.config import ParamsError
 from diffusivegrain.datasets.h5io import H5ReadError
-from diffusivegrain.predictors.checkpoint import CheckpointError
+from diffusivegrain.predictors.model_file import CheckpointError
 from diffusivegrain.raw import RawFormatError
 from diffusivegrain.rig.errors import DeviceTimeoutError
 from diffusivegrain.utils.errors import ProjectError

@@ -3,7 +3,7 @@
 Every method sees the same samples (I_t, its poses, a robot action) and answers with a
 ``SystemState``. Labels are the poses the vision module read from I_{t+1} (stored by the
 converter): obstacles of I_t are tracked into the label by the gated Hungarian matcher
-(``geometry.match`` via ``predictors.metrics.track_obstacles``, gate ``GATE_MM``), so one obstacle is
+(``geometry.match`` via ``predictors.poses.track_obstacles``, gate ``GATE_MM``), so one obstacle is
 one observation, scored where the method put that obstacle (methods keep obstacle order). An
 obstacle "moved" if its label is more than ``MOVED_MM`` from its I_t position.
 """
@@ -17,7 +17,7 @@ import numpy as np
 
 from ..datasets.h5io import open_h5, read_heights
 from ..geometry import ACTION_NAMES, ROBOT_ACTIONS
-from ..predictors.metrics import GATE_MM, MOVED_MM, track_obstacles
+from ..predictors.poses import GATE_MM, MOVED_MM, track_obstacles
 from ..worldmodels.base import SystemState, WorldModel
 from ..stats import bootstrap_ci
 

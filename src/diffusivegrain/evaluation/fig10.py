@@ -14,14 +14,13 @@ import numpy as np
 import torch
 
 from ..datasets.h5io import open_h5, read_heights
-from ..predictors.metrics import GATE_MM, track_obstacles
 from ..raw import RawTrial
 from ..reporting import paper_reference
 from ..worldmodels.grain import GRAIN, obstacle_slots
 from ..worldmodels.base import SystemState
 from ..worldmodels.diffusive_grain import DiffusiveGRAIN
 from ..worldmodels.scene import carry_obstacles, observe
-from ..predictors.poses import MOVE_SCALE_MM
+from ..predictors.poses import GATE_MM, MOVE_SCALE_MM, track_obstacles
 
 
 def spacing_samples(h5_path: str | Path, raw_root: str | Path) -> list[dict]:

@@ -3,12 +3,17 @@
 Positions are tank mm mapped to [-1, 1]; headings enter as (cos, sin). Changes are scaled by
 ``MOVE_SCALE_MM`` (an obstacle moves at most 76 mm per action in the simulated manipulator set) and
 ``TURN_SCALE_RAD``. Obstacles fill ``MAX_OBSTACLES`` slots; missing ones are zero and masked out.
+
+An obstacle keeps its identity from one image to the next (2D points in mm, numpy) through ``track_obstacles`` (gate
+``GATE_MM``), the one tracker of the pose labels, the training metrics, the image world models'
+state reading and the evaluation.
 """
 from __future__ import annotations
 
+import numpy as np
 import torch
 
-from ..geometry import TANK_MM
+from ..geometry import TANK_MM, match
 
 MAX_OBSTACLES = 5
 MOVE_SCALE_MM = 80.0
@@ -35,3 +40,20 @@ def delta_to_norm(d: torch.Tensor) -> torch.Tensor:
 
 def delta_from_norm(d: torch.Tensor) -> torch.Tensor:
     return d * _scale(d.dtype)
+
+
+GATE_MM = 80.0    # largest per-action obstacle move in the simulated manipulator set: 76 mm
+MOVED_MM = 5.0    # an obstacle "moved" if its label position is this far from I_t
+
+
+def track_obstacles(ref: list, dets: list, gate_mm: float) -> tuple[list[np.ndarray | None], int]:
+    """Carry the identities of ``ref`` (obstacles in I_t) into ``dets`` (detections in another image).
+
+    Gated Hungarian assignment (``geometry.match``). Returns, per reference obstacle, its
+    position in ``dets`` or None (lost), and the number of detections left unassigned (spurious).
+    """
+    out: list[np.ndarray | None] = [None] * len(ref)
+    pairs = match(ref, dets, gate_mm)
+    for i, j, _ in pairs:
+        out[i] = np.asarray(dets[j], float)
+    return out, len(dets) - len(pairs)

@@ -1,2 +1,4 @@
-"""Training orchestration (params -> datasets -> fit -> metrics -> model files), kept apart from the
-model code in :mod:`diffusivegrain.predictors`."""
+"""Training: the fit loop (``loop``), its epoch checkpoints and resume check (``checkpoints``) and
+the validation metrics (``metrics``), beside the stage orchestration that runs them (``stages``,
+``pose_stages``, ``pose_data``: params -> datasets -> fit -> metrics -> model files). The networks,
+their configs and the model file stay in :mod:`diffusivegrain.predictors`, which needs nothing from here."""

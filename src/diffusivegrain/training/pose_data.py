@@ -22,9 +22,8 @@ from torch.utils.data import Dataset
 from ..datasets import DepthActionDataset
 from ..datasets.h5io import SampleReader
 from ..geometry import pose_delta
-from ..predictors.metrics import GATE_MM, track_obstacles
 from ..predictors.pose_diffusion import pose_condition
-from ..predictors.poses import MAX_OBSTACLES, MOVE_SCALE_MM, TURN_SCALE_RAD
+from ..predictors.poses import GATE_MM, MAX_OBSTACLES, MOVE_SCALE_MM, TURN_SCALE_RAD, track_obstacles
 
 
 class PoseDataset(Dataset):

@@ -23,15 +23,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from ..predictors.checkpoint import build_predictor, files_hash
 from ..predictors.grain import GRAINPredictor
+from ..predictors.model_file import build_predictor, files_hash
 from ..predictors.normalizer import Normalizer
 from ..predictors.pose_diffusion import PoseDiffusionPredictor
 from ..predictors.poses import MOVE_SCALE_MM
-from ..predictors.training import TrainConfig, fit
 from ..utils.atomic import atomic_path, write_json_atomic
 from ..utils.repo import reports_dir
 from ..worldmodels.spec import InputSpec
+from .loop import TrainConfig, fit
 from .pose_data import PoseDataset
 from .stages import run_key
 

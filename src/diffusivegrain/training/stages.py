@@ -28,14 +28,14 @@ import torch
 from torch.utils.data import Dataset
 
 from ..predictors.base import Predictor
-from ..predictors.checkpoint import build_predictor, read_torch_dict, write_torch_dict
 from ..predictors.diffusion import make_scheduler
 from ..predictors.figures import ENV_COLUMNS, ROBOT_COLUMNS, sample_figure
-from ..predictors.metrics import PosesFn, env_metrics, mean_displacement_per_action, robot_metrics
+from ..predictors.model_file import build_predictor, read_torch_dict, write_torch_dict
 from ..predictors.normalizer import Normalizer
-from ..predictors.training import TrainConfig, fit, setup_distributed
 from ..tracking import log_predictor
 from ..utils.atomic import atomic_path, write_json_atomic
+from .loop import TrainConfig, fit, setup_distributed
+from .metrics import PosesFn, env_metrics, mean_displacement_per_action, robot_metrics
 
 STAGES = {"env": "train_env", "robot": "train_robot"}
 
@@ -211,7 +211,7 @@ def stage_main(kind: str, params_path: str = "params.yaml", track: bool = True, 
     from ..config import load_params
     from ..datasets import DepthActionDataset
     from ..datasets.h5io import input_spec_attrs, open_h5
-    from ..predictors.checkpoint import files_hash
+    from ..predictors.model_file import files_hash
 
     params = load_params(params_path)
     stage = stage or STAGES[kind]

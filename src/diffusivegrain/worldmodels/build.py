@@ -4,7 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from ..predictors.checkpoint import CheckpointError, files_hash, load_checkpoint, predictor_from_part
+from ..predictors.model_file import CheckpointError, files_hash, load_checkpoint, predictor_from_part
 from .diffusive_grain import DiffusiveGRAIN
 from .e2e_diffusion import E2EDiffusion
 from .registry import get

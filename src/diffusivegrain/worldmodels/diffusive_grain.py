@@ -23,7 +23,7 @@ import torch
 
 from ..geometry import circular_mean
 from ..predictors.base import Predictor
-from ..predictors.checkpoint import predictor_from_part, predictor_part
+from ..predictors.model_file import predictor_from_part, predictor_part
 from .base import SystemState, WorldModel
 from .registry import register
 from .scene import action_batch, carry_obstacles, observe, robot_mask

@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from ..predictors.base import Predictor
-from ..predictors.checkpoint import predictor_from_part, predictor_part
+from ..predictors.model_file import predictor_from_part, predictor_part
 from .base import SystemState
 from .diffusive_grain import _ImageStep
 from .registry import register

@@ -12,7 +12,7 @@ import torch
 
 from ..geometry import apply_pose_delta
 from ..predictors.base import Predictor
-from ..predictors.checkpoint import predictor_from_part, predictor_part
+from ..predictors.model_file import predictor_from_part, predictor_part
 from ..predictors.poses import MAX_OBSTACLES, MOVE_SCALE_MM, delta_from_norm
 from .base import SystemState, WorldModel
 from .registry import register

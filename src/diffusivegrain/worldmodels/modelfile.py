@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from ..predictors.checkpoint import read_torch_dict, write_torch_dict
+from ..predictors.model_file import read_torch_dict, write_torch_dict
 from .base import WorldModel
 from .registry import get
 from .spec import InputSpec, InputSpecError

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 
 from ..datasets.action_image import action_image
-from ..predictors.metrics import GATE_MM, track_obstacles
+from ..predictors.poses import GATE_MM, track_obstacles
 from ..vision import TankGrid, detect
 from ..vision.poses import VISION_PX
 from .base import SystemState

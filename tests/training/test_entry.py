@@ -11,7 +11,7 @@ import yaml
 from diffusivegrain.predictors import load_predictor
 from diffusivegrain.training.stages import stage_main
 
-from .synthetic import NORM, SyntheticDataset
+from predictors.synthetic import NORM, SyntheticDataset
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -55,7 +55,7 @@ def test_stage_main_smoke(tmp_path, monkeypatch):
     assert final["epoch"] == 1 and np.isfinite(final["train_loss"])
     assert json.loads((tmp_path / "reports" / "smoke" / "train_robot_metrics.json").read_text())["epoch"] == 1
     p = load_predictor(tmp_path / "models" / "model.pt", map_location="cpu")
-    from diffusivegrain.predictors.checkpoint import load_checkpoint
+    from diffusivegrain.predictors.model_file import load_checkpoint
     assert load_checkpoint(tmp_path / "models" / "model.pt")["input_spec"] == spec  # predict checks data against it
     assert p.normalizer.state_range_mm == tuple(NORM["state_range_mm"])
     # the params' normaliser reaches the datasets and travels with the model

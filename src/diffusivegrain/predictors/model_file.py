@@ -1,4 +1,4 @@
-"""Checkpoints: weights, config, normaliser and dataset hash in one atomic ``torch.save`` file.
+"""Model files: weights, config, normaliser and dataset hash in one atomic ``torch.save`` file.
 
 Layout of a checkpoint dict (``FORMAT_VERSION`` 1)::
 
@@ -10,13 +10,14 @@ Layout of a checkpoint dict (``FORMAT_VERSION`` 1)::
     model           state_dict
     optimizer, scaler, train_config, history   (training state, optional)
 
-Files in a run folder: ``epoch_0007.pt`` (periodic, for resume) and ``model.pt`` (final).
+A trained predictor's ``model.pt`` and the training loop's epoch checkpoints (``epoch_0007.pt``,
+for resume; named, listed and pruned in :mod:`diffusivegrain.training.checkpoints`) share this
+layout. Reading one needs nothing from ``training``.
 """
 from __future__ import annotations
 
 import hashlib
 import os
-import re
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,7 @@ import torch
 
 from ..utils.atomic import atomic_path
 from .base import Predictor
+from .device import detect_device
 from .env_predictor import EnvPredictor, EnvPredictorConfig
 from .grain import GRAINConfig, GRAINPredictor
 from .normalizer import Normalizer
@@ -45,7 +47,6 @@ FORMAT_VERSION = 1
 REQUIRED = ("format_version", "kind", "config", "normalizer", "dataset_hash", "epoch", "model")
 # Settings that only affect sampling; a checkpoint may be used with other values.
 INFERENCE_FIELDS = frozenset({"diffusion.sampler", "diffusion.num_inference_steps", "diffusion.ddim_eta"})
-_EPOCH_RE = re.compile(r"^epoch_(\d+)\.pt$")
 
 
 class CheckpointError(ProjectError, ValueError):
@@ -203,7 +204,6 @@ def load_predictor(path: str | os.PathLike, expected_config: dict | None = None,
     ``map_location`` defaults to the detected device.
     """
     if map_location is None:
-        from .training import detect_device
         map_location = detect_device()
     ckpt = load_checkpoint(path, "cpu")
     if expected_kind is not None and ckpt["kind"] != expected_kind:
@@ -242,25 +242,3 @@ def predictor_from_part(part: dict, path: str | os.PathLike, inference: dict | N
         raise CheckpointError(path, "config", str(e)) from e
     load_state_into(model, part["model"], path)
     return model.eval()
-
-
-def epoch_path(run_dir: str | os.PathLike, epoch: int) -> Path:
-    return Path(run_dir) / f"epoch_{epoch:04d}.pt"
-
-
-def list_checkpoints(run_dir: str | os.PathLike) -> list[tuple[int, Path]]:
-    d = Path(run_dir)
-    if not d.is_dir():
-        return []
-    found = [(int(m.group(1)), p) for p in d.iterdir() if (m := _EPOCH_RE.match(p.name))]
-    return sorted(found)
-
-
-def latest_checkpoint(run_dir: str | os.PathLike) -> Path | None:
-    cks = list_checkpoints(run_dir)
-    return cks[-1][1] if cks else None
-
-
-def prune_checkpoints(run_dir: str | os.PathLike, keep_last: int) -> None:
-    for _, p in list_checkpoints(run_dir)[:-keep_last] if keep_last > 0 else []:
-        p.unlink(missing_ok=True)

@@ -27,23 +27,10 @@ import torch
 import torch.distributed as dist
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
-from .base import Predictor
-from .checkpoint import (CheckpointConfigError, check_config, epoch_path, latest_checkpoint,
-                         load_checkpoint, load_state_into, prune_checkpoints, save_checkpoint)
-
-
-def detect_device(prefer: str | None = None) -> torch.device:
-    """``prefer`` ('cpu', 'cuda', 'cuda:1', 'mps') if given and available, else CUDA > MPS > CPU."""
-    if prefer:
-        dev = torch.device(prefer)
-        if dev.type == "cuda" and not torch.cuda.is_available():
-            raise RuntimeError(f"device {prefer!r} requested but CUDA is not available")
-        return dev
-    if torch.cuda.is_available():
-        return torch.device("cuda", int(os.environ.get("LOCAL_RANK", 0)))
-    if getattr(torch.backends, "mps", None) is not None and torch.backends.mps.is_available():
-        return torch.device("mps")
-    return torch.device("cpu")
+from ..predictors.base import Predictor
+from ..predictors.device import detect_device
+from ..predictors.model_file import CheckpointConfigError, load_checkpoint, load_state_into, save_checkpoint
+from .checkpoints import check_resume, epoch_path, latest_checkpoint, prune_checkpoints
 
 
 @dataclass
@@ -241,13 +228,7 @@ def fit(
     latest = latest_checkpoint(run_dir)
     if latest is not None:  # resume
         ck = load_checkpoint(latest, "cpu")
-        check_config(ck, predictor.config_dict(), latest)
-        if ck["kind"] != predictor.kind:
-            raise CheckpointConfigError(latest, "kind", ck["kind"], predictor.kind)
-        if ck["dataset_hash"] != dataset_hash:
-            raise CheckpointConfigError(latest, "dataset_hash", ck["dataset_hash"], dataset_hash)
-        if ck["normalizer"] != predictor.normalizer.to_dict():
-            raise CheckpointConfigError(latest, "normalizer", ck["normalizer"], predictor.normalizer.to_dict())
+        check_resume(ck, predictor, dataset_hash, latest)
         load_state_into(predictor, ck["model"], latest)
         predictor.to(device)
         if "optimizer" in ck:

@@ -8,7 +8,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from predictors.common import tiny_robot  # noqa: E402
 from predictors.synthetic import SyntheticDataset  # noqa: E402
 
-from diffusivegrain.predictors.training import TrainConfig, fit, setup_distributed  # noqa: E402
+from diffusivegrain.training.loop import TrainConfig, fit, setup_distributed  # noqa: E402
 
 if __name__ == "__main__":
     out = Path(sys.argv[1])

@@ -3,13 +3,11 @@ import pytest
 import torch
 
 from diffusivegrain.predictors.figures import ENV_COLUMNS, sample_figure
-from diffusivegrain.predictors.metrics import (env_metrics, mean_displacement_per_action, obstacle_errors,
-                                               track_obstacles,
-                                               robot_metrics)
+from diffusivegrain.training.metrics import env_metrics, mean_displacement_per_action, obstacle_errors, robot_metrics
 from diffusivegrain.training.stages import figure_rows, run_stage
 
-from .common import tiny_env, tiny_robot
-from .synthetic import MM_PER_PX, SyntheticDataset, blob_poses
+from predictors.common import tiny_env, tiny_robot
+from predictors.synthetic import MM_PER_PX, SyntheticDataset, blob_poses
 
 
 class Oracle(torch.nn.Module):
@@ -29,12 +27,6 @@ class Oracle(torch.nn.Module):
     def predict_normalized(self, s, a, **_):
         t = torch.stack([self.lookup[si.numpy().tobytes() + ai.numpy().tobytes()] for si, ai in zip(s, a)])
         return self.base.normalizer.next_state_norm(s, t)
-
-
-def test_track_obstacles_keeps_identities_and_gates():
-    out, spurious = track_obstacles([(0, 0), (10, 0), (300, 300)], [(10, 1), (0, 2), (50, 50)], gate_mm=20)
-    assert out[0].tolist() == [0, 2] and out[1].tolist() == [10, 1] and out[2] is None
-    assert spurious == 1
 
 
 def test_obstacle_errors_read_lost_obstacles_where_they_were_and_count_spurious():

@@ -17,24 +17,12 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from ..geometry import apply_pose_delta, match, pose_delta, wrap_angle
-from .base import Predictor
-from .normalizer import Normalizer
+from ..geometry import apply_pose_delta, pose_delta, wrap_angle
+from ..predictors.base import Predictor
+from ..predictors.normalizer import Normalizer
+from ..predictors.poses import GATE_MM, MOVED_MM, track_obstacles
 
 PosesFn = Callable[[np.ndarray, float], dict[str, Any]]
-
-
-def track_obstacles(ref: list, dets: list, gate_mm: float) -> tuple[list[np.ndarray | None], int]:
-    """Carry the identities of ``ref`` (obstacles in I_t) into ``dets`` (detections in another image).
-
-    Gated Hungarian assignment (``vision.evaluate.match``). Returns, per reference obstacle, its
-    position in ``dets`` or None (lost), and the number of detections left unassigned (spurious).
-    """
-    out: list[np.ndarray | None] = [None] * len(ref)
-    pairs = match(ref, dets, gate_mm)
-    for i, j, _ in pairs:
-        out[i] = np.asarray(dets[j], float)
-    return out, len(dets) - len(pairs)
 
 
 def _items(ds: Dataset, n: int | None) -> list[dict]:
@@ -60,10 +48,6 @@ def _predict_mm(predictor: Predictor, state_n, action_n, batch_size: int, predic
                                            action_n[i:i + batch_size].to(predictor.device), **kw)
         outs.append(predictor.normalizer.state_from_norm(nxt).cpu())
     return torch.cat(outs)
-
-
-GATE_MM = 80.0    # largest per-action obstacle move in the simulated manipulator set: 76 mm
-MOVED_MM = 5.0    # an obstacle "moved" if its label position is this far from I_t
 
 
 def obstacle_errors(images_pred: Iterable[np.ndarray], images_label: Iterable[np.ndarray],
