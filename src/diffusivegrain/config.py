@@ -336,7 +336,7 @@ class AugmentParams(Section):
 
 
 # --- predictors ----------------------------------------------------------------------------------
-# The fields of predictors.{unet.UNetConfig, diffusion.DiffusionConfig, training.TrainConfig}
+# The fields of predictors.unet.UNetConfig, predictors.diffusion.DiffusionConfig and training.loop.TrainConfig
 # (their own checks run when the stage builds them; these check the keys and types at load).
 class NormalizerParams(Section):
     delta_compand_mm: Pos | None = None

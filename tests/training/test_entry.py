@@ -32,6 +32,7 @@ def test_stage_main_smoke(tmp_path, monkeypatch):
             f.attrs[k] = v
         for k, v in spec.items():  # the input spec, as convert writes it
             f.attrs[k] = json.dumps(v) if isinstance(v, dict) else v
+    import diffusivegrain.datasets.h5io  # noqa: F401  the stage reads the input spec through it; the stand-in hides it
     mod = types.ModuleType("diffusivegrain.datasets")
     given = []
 

@@ -26,7 +26,6 @@ import torch
 from ..predictors.grain import GRAINPredictor
 from ..predictors.model_file import build_predictor, files_hash
 from ..predictors.normalizer import Normalizer
-from ..predictors.pose_diffusion import PoseDiffusionPredictor
 from ..predictors.poses import MOVE_SCALE_MM
 from ..utils.atomic import atomic_path, write_json_atomic
 from ..utils.repo import reports_dir
