@@ -62,7 +62,8 @@ PARAMS = (
           "placed on the surface (0) to pressed in by a third of its 25 mm height (8 mm)"),
     Param("sim.sand.obstacle_friction_deg", 24.0, 28.8, (),
           "Coulomb friction of a PLA or granite base on dry glass beads, mu 0.45-0.55 (24.2-28.8 deg); "
-          "at least 24 deg, the steepest bed the rig runs (Table 2), on which a placed obstacle must rest"),
+          "at least 24 deg, the steepest bed the rig runs (Table 2); the fit also requires obstacles "
+          "placed on that bed to rest (placement_moves)"),
     Param("sim.obstacle.rft_n_cm3", 0.02, 0.5, (0.05, 0.15, 0.4),
           "resistive-force coefficient alpha for dry granular media, Li, Zhang & Goldman 2013 "
           "(Science 339, 1408, Fig. 2: loosely to closely packed 0.3 mm glass beads, ~0.05-0.3 N/cm^3); "
@@ -95,6 +96,7 @@ UNTOUCHED = {"slope_deg": 20.0, "leads_mm": (60.0, 80.0), "radius_mm": 25.0, "mi
                        "repositions rocks it does not touch; the distance is the region where the "
                        "sand fails up-slope of one excavation at 20 deg (the bare excavation in sim_reach.py)"}
 TARGETS["untouched_move_mm"] = UNTOUCHED["min_move_mm"]
+PLACEMENT_MM = 1.0  # a placed obstacle "rests" when it moves no more than the vision's error
 STANCE_ACTIONS = ("FP", "LP")  # calibration; RP, LFE and RFE stay for validation
 ROBOT_DRAFT_MM = {a: 10.0 * float(v) for a, v in _REF["robot_fore_aft_cm"].items() if a != "source"}
 
@@ -176,18 +178,48 @@ def untouched_move(values: dict, seeds: int) -> dict:
     return out
 
 
+def placement_moves(values: dict, seeds: int = 8, idle_settles: int = 0) -> float:
+    """The largest move (mm) of obstacles placed on a groomed 24 deg bed (the steepest of Table 2),
+    4 hemispheres or 4 rocks per terrain, over the trial's reset (placement and settling) and
+    ``idle_settles`` more settles with nothing done. A placed obstacle must rest there, as the
+    paper's rocks do (an admissibility bound, not a target)."""
+    rig = SimRig(sim_config(values))
+    rig.connect()
+    worst = 0.0
+    for kind in ("hemisphere", "rock"):
+        for seed in range(seeds):
+            obs = tuple(ObstacleSpec(150.0 + 100.0 * i, 250.0 + 60.0 * (i % 2), kind, 22.0, 10 * seed + i)
+                        for i in range(4))
+            rig.reset(TrialSetup("manipulator", 24.0, obs, 0.0, None, seed))
+            for _ in range(idle_settles):
+                rig.world.settle()
+            for o, spec in zip(rig.ground_truth()["obstacles"], obs):
+                worst = max(worst, math.hypot(o["x"] - spec.x_mm, o["y"] - spec.y_mm))
+    return worst
+
+
 def fit_friction(values: dict, seeds: int, log) -> tuple[dict, dict]:
-    """The untouched move falls as the base friction rises: bisection for the largest friction angle
-    inside the bounds whose untouched move still meets the target (the least mobile obstacle the
-    title's claim allows). Returns the values and the untouched-move measurement at the fit."""
+    """The untouched move falls as the base friction rises, and obstacles placed on a 24 deg bed
+    slide off below some angle. First the smallest angle (bisection, 0.1 deg) at which placed
+    obstacles rest (``placement_moves`` <= PLACEMENT_MM): the admissible bound. Then, above it,
+    the largest angle whose untouched move still meets the target (the least mobile obstacle the
+    title's claim allows); if none does, the admissible bound itself, and the target is not met.
+    Returns the values and the untouched-move measurement at the fit."""
     p = next(q for q in PARAMS if q.key == "sim.sand.obstacle_friction_deg")
     target = TARGETS["untouched_move_mm"]
-    r = untouched_move({**values, p.key: p.low}, seeds)
-    log(f"  friction {p.low:.2f} deg: untouched move {r['untouched_move_mm']:.1f} mm")
+    lo, hi = p.low, p.high
+    while hi - lo > 0.1:
+        mid = 0.5 * (lo + hi)
+        worst = placement_moves({**values, p.key: mid})
+        log(f"  friction {mid:.2f} deg: placed obstacles on 24 deg move up to {worst:.1f} mm")
+        lo, hi = (lo, mid) if worst <= PLACEMENT_MM else (mid, hi)
+    floor = math.ceil(hi * 100.0) / 100.0
+    r = untouched_move({**values, p.key: floor}, seeds)
+    log(f"  admissible from {floor:.2f} deg: untouched move {r['untouched_move_mm']:.1f} mm")
     if r["untouched_move_mm"] < target:
-        log("  the target is not met anywhere inside the bounds: the lower bound is kept")
-        return {**values, p.key: p.low}, r
-    lo, hi, best = p.low, p.high, r
+        log("  the untouched-move target is not met at an admissible angle: the admissible bound is kept")
+        return {**values, p.key: floor}, r
+    lo, hi, best = floor, p.high, r
     for _ in range(6):
         mid = 0.5 * (lo + hi)
         m = untouched_move({**values, p.key: mid}, seeds)
@@ -196,7 +228,7 @@ def fit_friction(values: dict, seeds: int, log) -> tuple[dict, dict]:
             lo, best = mid, m
         else:
             hi = mid
-    return {**values, p.key: round(lo, 2)}, best
+    return {**values, p.key: math.floor(lo * 100.0) / 100.0}, best
 
 
 def spacing_loss(r: dict) -> float:
@@ -441,6 +473,8 @@ def main() -> None:
     val["AF_fore_aft_by_slope_mm"] = {s: robot_changes(fitted, trials, slope=s, actions=("AF",))["AF"]["fore_aft_mm"]
                                       for s in (16.0, 20.0, 24.0)}
     val["terrain_memory"] = terrain_memory(fitted)
+    val["placed_on_24deg_max_move_mm"] = {"placement": placement_moves(fitted),
+                                          "placement_and_3_idle_settles": placement_moves(fitted, idle_settles=3)}
     val["sand"] = sand_checks()
     report["validation"] = val
     log("\n## Sensitivity (change of each target per 10 % of the parameter's range)")

@@ -95,7 +95,10 @@ def test_a_disturbance_on_a_level_bed_spreads_round():
 def test_a_hemisphere_on_flowing_sand_rides_it_and_granite_lags():
     moved = {}
     for kind, fill in (("light", 0.25), ("granite", None)):
-        cfg = dataclasses.replace(TWO_LAYER, obstacle=dataclasses.replace(TWO_LAYER.obstacle, print_fill=fill or 1.0))
+        # the mechanism at a light print and a low resistive-force coefficient: the identified
+        # values (calibrated under the relaxation flow) keep a hemisphere put in this experimental flow
+        cfg = dataclasses.replace(TWO_LAYER, obstacle=dataclasses.replace(TWO_LAYER.obstacle, print_fill=fill or 1.0,
+                                                                          rft_n_cm3=0.05))
         w = SimWorld(cfg, 20.0, np.random.default_rng(5))
         w.groom()
         ob = Obstacle.make(300.0, 300.0, "hemisphere", 25.0, 0, cfg.obstacle)

@@ -29,7 +29,7 @@ class SandConfig:
     flow_depth_mm: float = 5.0  # relaxation: thickness of the flowing surface layer (~15 grain diameters)
     relax: float = 0.4
     tol_mm: float = 0.01
-    obstacle_friction_deg: float = 25.12  # Coulomb friction of a rock/PLA base on glass beads; identified
+    obstacle_friction_deg: float = 24.98  # Coulomb friction of a rock/PLA base on glass beads; identified
     # two_layer: rolling grains drift at rolling_speed x |grad E| cells per step; exchange_rate: the
     # bed-rolling exchange per step per unit slope excess (BCRE's gamma, in steps); release_rate:
     # share of a static surface's excess height over maximum stability that fails per step
@@ -46,13 +46,13 @@ class ObstacleConfig:
     """Make-up and mechanics of the obstacles (declared bounds and sources: benchmarks/calibrate_sim.py)."""
 
     pla_density_g_cm3: float = 1.24  # printed hemispheres: PLA (NatureWorks Ingeo 4043D datasheet)
-    print_fill: float = 0.5  # solid fraction of a printed hemisphere (walls + infill); identified
+    print_fill: float = 1.0  # solid fraction of a printed hemisphere (walls + infill); identified
     rock_density_g_cm3: float = 2.65  # irregular rocks: granite
     embed_mm: float = 3.0  # burial of a placed obstacle below the sand surface; identified
     # granular resistive-force coefficient (Li, Zhang & Goldman 2013): horizontal stress per depth
     # on a face moving through the sand; drag of the flowing layer and resistance of the buried
     # part are F = rft_n_cm3 * width * depth^2 / 2; identified
-    rft_n_cm3: float = 0.05
+    rft_n_cm3: float = 0.15
     restitution: float = 0.3  # obstacle-obstacle impacts in sand: estimate, not identified
 
 

@@ -190,13 +190,11 @@ class SimWorld:
                 disp, damping, slack = self._riding_mechanics(tracer)
             else:
                 disp, damping, slack = self._flow_mechanics(tracer)
-            slid = False
             for k, ob in enumerate(self.obstacles):
                 if not (slid_last[k] or self._flow_near(ob)):
                     continue  # support unchanged since it was last found stable
                 sx, sy = self._support_slide(ob)
                 slid_last[k] = sx != 0.0 or sy != 0.0
-                slid |= slid_last[k]
                 disp[k, 0] += sx
                 disp[k, 1] += sy
             hit = collide(self.obstacles, disp, damping, slack)
@@ -205,6 +203,11 @@ class SimWorld:
             cleared = self.clear_robot_body()
             if resolve_contacts(self.obstacles) or hit or cleared:
                 slid_last = [True] * len(self.obstacles)
+            # a slide the chassis, a wall or a neighbour holds back, or a creep on a face barely past
+            # the friction angle (net move under a tenth of a cell per chunk), does not keep the
+            # avalanche going: the settle ends when the sand is at rest
+            net = np.hypot(*(np.array([(ob.x, ob.y) for ob in self.obstacles]) - pos).T)
+            slid = any(s and n > 0.1 * self.sand.dx for s, n in zip(slid_last, net))
             if slid:
                 self.sand.seed_unstable()
             elif not self.sand.is_flowing():
@@ -342,7 +345,9 @@ class SimWorld:
 
     def _support_slide(self, ob: Obstacle) -> tuple[float, float]:
         """Rigid-body sliding: if the sand plane supporting the obstacle (least-squares fit over its
-        footprint and rim) is steeper than the obstacle-sand friction angle, it slides down-hill."""
+        footprint and rim) is steeper than the obstacle-sand friction angle, it slides down-hill,
+        per settle chunk by the excess of the incline's tangent over the friction's, relative to the
+        friction's, times a grid cell (at most one cell)."""
         dx = self.sand.dx
         gx, gy, n = fit_plane(self.sand.h, ob.x, ob.y, ob.max_radius + dx, dx)
         if n < 6:
