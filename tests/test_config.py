@@ -103,8 +103,11 @@ def _set(d: dict, path: str, value):
     ("train_env.train.lr_schedule", "step", "train_env.train.lr_schedule: must be 'constant' or 'cosine'"),
     ("train_robot.unet.channel_mults", [1, 0], "train_robot.unet.channel_mults[1]: must be greater than or equal to 1"),
     ("policy.geometry.start_x_mm", [370.0, 230.0], "policy.geometry.start_x_mm: the first value must not exceed"),
-    ("policy.geometry.manipulation.above_line_mm", [10.0, 150.0],
-     "policy.geometry.manipulation.above_line_mm: 10.0 must exceed line_tolerance_mm (20.0)"),
+    ("policy.geometry.manipulation.above_line_mm", [0.0, 150.0],
+     "policy.geometry.manipulation.above_line_mm: the lowest centre, 0.0 + the smallest radius 20.0 mm above the "
+     "line, must exceed line_tolerance_mm (20.0)"),
+    ("policy.geometry.manipulation.above_line_mm", [25.0, 70.0],
+     "policy.geometry.manipulation.above_line_mm: the band [25.0, 70.0] is narrower than the largest obstacle (50.0 mm"),
     ("policy.geometry.loco_manipulation.target_side_mm", [0.0, 100.0],
      "policy.geometry.loco_manipulation: target_ahead_mm [0.0, 40.0] and target_side_mm [0.0, 100.0] let the robot start"),
     ("policy.references", ["oracle"], "policy.references[0]: must be 'simulator' or 'random'"),

@@ -546,7 +546,7 @@ NonNegPair = Annotated[list[NonNeg], Field(min_length=2, max_length=2)]
 class ManipulationGeometry(Section):
     obstacles: PosInt = None
     lateral_mm: Pos = None            # obstacles within this either side of the robot's start
-    above_line_mm: NonNegPair = None  # obstacle centres this far up-slope of the target line
+    above_line_mm: NonNegPair = None  # the band up-slope of the target line the obstacles lie in (centres a radius inside)
 
 
 class LocomotionGeometry(Section):
@@ -608,10 +608,16 @@ class PolicyParams(Section):
         if g is None:
             return self
         m, lo, lm = g.manipulation, g.locomotion, g.loco_manipulation
-        if m is not None and m.above_line_mm is not None and self.line_tolerance_mm is not None \
-                and m.above_line_mm[0] <= self.line_tolerance_mm:
-            raise ValueError(f"geometry.manipulation.above_line_mm: {m.above_line_mm[0]} must exceed "
-                             f"line_tolerance_mm ({self.line_tolerance_mm}), or an obstacle may start on target")
+        radius = g.obstacle_radius_mm
+        if m is not None and m.above_line_mm is not None and radius is not None:
+            low, high = m.above_line_mm
+            if self.line_tolerance_mm is not None and low + radius[0] <= self.line_tolerance_mm:
+                raise ValueError(f"geometry.manipulation.above_line_mm: the lowest centre, {low} + the smallest "
+                                 f"radius {radius[0]} mm above the line, must exceed line_tolerance_mm "
+                                 f"({self.line_tolerance_mm}), or an obstacle may start on target")
+            if high - low < 2 * radius[1]:
+                raise ValueError(f"geometry.manipulation.above_line_mm: the band {m.above_line_mm} is narrower than "
+                                 f"the largest obstacle ({2 * radius[1]} mm across, obstacle_radius_mm)")
         half = self.target_half_mm
         for key, sec in (("locomotion", lo), ("loco_manipulation", lm)):
             if sec is None or half is None or sec.target_ahead_mm is None or sec.target_side_mm is None:
