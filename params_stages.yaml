@@ -272,7 +272,8 @@ policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
   line_ahead_mm: 90.0         # manipulation line: 9 cm up-slope of the robot's start, ahead of its front legs
   line_tolerance_mm: 20.0     # an obstacle is below the line when its centre is < 2 cm above it (~its radius)
   max_steps: {manipulation: 12, locomotion: 20, loco_manipulation: 20}
-  failure: {stall_steps: 3, stall_mm: 3.0, stall_deg: 3.0, wall_margin_mm: 40.0}
+  failure: {stall_steps: 3, stall_mm: 3.0, stall_deg: 3.0, wall_margin_mm: 40.0,
+            stall_tasks: [locomotion, loco_manipulation]}   # a stall ends these tasks' trials only
   geometry:                   # initial conditions (README "Policy tasks"; re-chosen by benchmarks/task_feasibility.py)
     start_x_mm: [230.0, 370.0]
     start_y_mm: [110.0, 150.0]

@@ -530,6 +530,7 @@ class OodParams(Section):
 
 class FailureParams(Section):
     stall_steps: PosInt = None
+    stall_tasks: list[Literal["manipulation", "locomotion", "loco_manipulation"]] = None  # where a stall ends a trial
     stall_mm: NonNeg = None
     stall_deg: NonNeg = None
     wall_margin_mm: NonNeg = None

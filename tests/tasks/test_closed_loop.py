@@ -43,6 +43,15 @@ def test_image_events():
     assert image_events(still, lim, ["FP", "RFE"]) == []
 
 
+def test_a_stall_ends_only_the_tasks_with_a_locomotion_goal():
+    p = {"max_steps": {"manipulation": 12, "locomotion": 20}, "failure": {"stall_steps": 2, "stall_tasks": ["locomotion"]}}
+    still = [(300, 300, 0.0), (301, 300, 0.01), (301, 301, 0.02)]
+    assert image_events(still, Limits.from_params(p, "locomotion"), ["AF", "AF"]) == ["stall"]
+    held = Limits.from_params(p, "manipulation")  # held by the obstacles it brought down, it still excavates
+    assert held.stall_steps == 0 and image_events(still, held, ["AF", "AF"]) == [] and image_events(still, held) == []
+    assert image_events([(300, 300, 0.0), None], held) == ["flip"]
+
+
 def test_sim_rollout_records_plans_and_reaches_an_easy_target(tmp_path):
     rig = SimRig(SimConfig())
     pt = _locomotion_trial()
@@ -86,3 +95,10 @@ def test_policy_trials_are_paired_across_methods():
                 assert all(o.y_mm > x.task.line_y_mm for o in x.spec.setup.obstacles)  # all start above
             assert not x.task.score((x.spec.setup.start_xy_mm[0], x.spec.setup.start_xy_mm[1], math.pi / 2),
                                     np.array([[o.x_mm, o.y_mm] for o in x.spec.setup.obstacles]))["success"]
+
+
+def test_a_band_too_narrow_for_its_obstacles_is_an_error_naming_the_key():
+    p = {"target_half_mm": 30.0, "line_ahead_mm": 90.0, "line_tolerance_mm": 20.0,
+         "geometry": {"manipulation": {"obstacles": 4, "lateral_mm": 60.0, "above_line_mm": [25.0, 75.0]}}}
+    with pytest.raises(ValueError, match=r"policy\.geometry\.manipulation.*only \d of its 4 obstacles"):
+        policy_trials("manipulation", 3, 0, 20.0, "GRAIN", p, W)

@@ -13,7 +13,9 @@ no longer visible (flipped), a stall (over ``stall_steps`` locomotion actions in
 moved less than ``stall_mm`` and turned less than ``stall_deg``) or the robot's centre within
 ``wall_margin_mm`` of a wall. Only the locomotion actions count towards a stall: the paper's FP, LFE
 and RFE are manipulation actions that trigger avalanches "while keeping the robot position change
-small", so a robot that stays put while excavating has not failed.
+small", so a robot that stays put while excavating has not failed. A stall ends only the trials of
+``failure.stall_tasks`` (the tasks with a locomotion goal): in manipulation the robot's place is no
+goal, and a robot held by the obstacles it has brought down against its legs still excavates.
 """
 from __future__ import annotations
 
@@ -39,7 +41,7 @@ TRACK_GATE_MM = 80.0  # an obstacle's detection in the next frame lies within th
 @dataclass(frozen=True)
 class Limits:
     max_steps: int
-    stall_steps: int = 3
+    stall_steps: int = 3  # 0: a stall ends no trial of this task
     stall_mm: float = 3.0
     stall_deg: float = 3.0
     wall_margin_mm: float = 40.0
@@ -50,7 +52,8 @@ class Limits:
         if not isinstance(steps, int) or steps < 1:
             raise ValueError(f"params: policy.max_steps.{task} must be a positive integer, got {steps!r}")
         f = p.get("failure", {})
-        return cls(steps, int(f.get("stall_steps", 3)), float(f.get("stall_mm", 3.0)),
+        stalls = task in f.get("stall_tasks", ("locomotion", "loco_manipulation"))
+        return cls(steps, int(f.get("stall_steps", 3)) if stalls else 0, float(f.get("stall_mm", 3.0)),
                    float(f.get("stall_deg", 3.0)), float(f.get("wall_margin_mm", 40.0)))
 
 
@@ -68,7 +71,7 @@ def image_events(robots: list, limits: Limits, actions: list[str] | None = None)
     if not (m <= last[0] <= TANK_MM[0] - m and m <= last[1] <= TANK_MM[1] - m):
         out.append("out_of_tank")
     k = limits.stall_steps
-    walking = actions is None or (len(actions) >= k and all(a in LOCOMOTION_ACTIONS for a in actions[-k:]))
+    walking = k > 0 and (actions is None or (len(actions) >= k and all(a in LOCOMOTION_ACTIONS for a in actions[-k:])))
     if walking and len(robots) > k and robots[-1 - k] is not None:
         a, b = np.asarray(robots[-1 - k]), np.asarray(last)
         if (math.hypot(*(b[:2] - a[:2])) < limits.stall_mm

@@ -92,6 +92,10 @@ def policy_trials(task: str, n: int, seed: int, slope_deg: float, method: str, p
             region = (max(40.0, start[0] - lat), min(560.0, start[0] + lat), line + lo_y, line + hi_y)
             k = int(m["obstacles"])
             obstacles = _random_obstacles(rng, k, k, obstacle_kind, radius, region, [])
+            if len(obstacles) < k:
+                raise ValueError(f"params: policy.geometry.manipulation: {task} trial {i} has room for only "
+                                 f"{len(obstacles)} of its {k} obstacles in the band above_line_mm {[lo_y, hi_y]} "
+                                 f"x lateral_mm {lat}; widen the band")
             if task == "loco_manipulation":
                 lm = g["loco_manipulation"]
                 side = float(rng.choice([-1.0, 1.0]))
