@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -35,6 +36,7 @@ from diffusivegrain.tasks.rollouts import run_rollouts
 from diffusivegrain.tasks.scoring import score_rollout
 from diffusivegrain.tasks.tables import summarise
 from diffusivegrain.tasks.trials import policy_trials
+from diffusivegrain.utils.atomic import write_bytes_atomic
 
 GOALS = {"simulator": (">=", {"table1": 0.8, "table2": 0.6}), "random": ("<=", {"table1": 0.1, "table2": 0.1})}
 
@@ -56,7 +58,7 @@ def main() -> int:
     ap.add_argument("--slopes", type=float, nargs="*", default=None, help="Table 2 slopes (default: the params'; "
                                                                             "none: skip Table 2)")
     ap.add_argument("--rollouts", default="benchmarks/out/feasibility")
-    ap.add_argument("--out", default=None, help="also write the figures here (JSON)")
+    ap.add_argument("--out", default=None, help="also write the figures to OUT.json and OUT.md")
     args = ap.parse_args()
     params = load_params(args.params)
     p = _merge(params["policy"], json.loads(args.policy))
@@ -104,8 +106,31 @@ def main() -> int:
               f"{'yes' if r['goal_met'] else 'NO':>4} {('%.2f' % ps) if ps is not None else '-':>11}  "
               f"{', '.join(f'{k} {v}' for k, v in r['stop_reasons'].items())}")
     if args.out:
-        Path(args.out).write_text(json.dumps({"policy": p, "planning": pl, "results": results}, indent=1, default=float))
+        out = Path(args.out)
+        doc = {"command": " ".join(["python", "benchmarks/task_feasibility.py", *sys.argv[1:]]),
+               "policy": p, "planning": pl, "results": results}
+        write_bytes_atomic(out.with_suffix(".json"), json.dumps(doc, indent=1, default=float).encode())
+        write_bytes_atomic(out.with_suffix(".md"), markdown(doc).encode())
     return 0
+
+
+def markdown(doc: dict) -> str:
+    """The feasibility figures as a page: one row per table, task, slope and reference row."""
+    lines = ["# Task feasibility: the upper bound and the random floor", "",
+             "SIMULATED: the simulator as its own world model (the upper bound, a perfect model, never a "
+             "method) and uniformly random actions (the floor), on the policy stage's trials, scored from "
+             "the images as the stage scores them. Success with a Wilson 95 % interval.", "",
+             f"`{doc['command']}`", "",
+             "| table | task | slope | row | success | Wilson 95 % | goal | met | MAE, cm | plan s/step | stops |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in doc["results"]:
+        ps = r["plan_seconds_per_step_median"]
+        lines.append(f"| {r['table']} | {r['task']} | {r['slope_deg']:g} deg | "
+                     f"{'upper bound' if r['row'] == 'simulator' else 'floor'} | {r['successes']}/{r['trials']} | "
+                     f"[{100 * r['wilson95'][0]:.0f}, {100 * r['wilson95'][1]:.0f}] % | {r['goal']} | "
+                     f"{'yes' if r['goal_met'] else 'no'} | {r['mae_cm']:.2f} | {'-' if ps is None else f'{ps:.2f}'} | "
+                     f"{', '.join(f'{k} {v}' for k, v in r['stop_reasons'].items())} |")
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ key path (``capture.protocols.pre_spacing.gaps_cm[1]: must be >= 0, got -2``).
 from __future__ import annotations
 
 import copy
+import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -623,10 +624,14 @@ class PolicyParams(Section):
         for key, sec in (("locomotion", lo), ("loco_manipulation", lm)):
             if sec is None or half is None or sec.target_ahead_mm is None or sec.target_side_mm is None:
                 continue
-            if sec.target_side_mm[0] <= half and sec.target_ahead_mm[0] <= half and sec.target_ahead_mm[1] >= -half:
+            # the target lies along the start heading, so the square turns with it: a start outside
+            # its circumscribed circle is outside the square at any heading
+            nearest = math.hypot(max(sec.target_ahead_mm[0], 0.0), sec.target_side_mm[0])
+            if nearest <= half * math.sqrt(2):
                 raise ValueError(f"geometry.{key}: target_ahead_mm {sec.target_ahead_mm} and target_side_mm "
-                                 f"{sec.target_side_mm} let the robot start inside its target square (half side "
-                                 f"target_half_mm {half}); keep the lower bound of one of them above {half}")
+                                 f"{sec.target_side_mm} put the nearest target {nearest:.1f} mm from the start, "
+                                 f"within {half * math.sqrt(2):.1f} mm (the target square's half-diagonal, "
+                                 f"target_half_mm {half}): the robot may start inside its target square")
         return self
 
 

@@ -5,15 +5,16 @@ below are the library's when a key is left out). Robot start: x ~ U(start_x_mm),
 heading up-slope +- U(0, heading_deg).
 - manipulation: ``obstacles`` obstacles within ``lateral_mm`` either side of the robot,
   ``above_line_mm`` up-slope of the target line y = start_y + ``line_ahead_mm``.
-- locomotion: the target square's centre ``target_ahead_mm`` up-slope and ``target_side_mm`` to
-  either side of the start; ``hazards`` obstacles off the path (``path_clearance_mm`` from the
+- locomotion: the target square's centre ``target_ahead_mm`` ahead of the start along its heading
+  and ``target_side_mm`` to either side of that heading; ``hazards`` obstacles off the path (``path_clearance_mm`` from the
   straight path, ``target_clearance_mm`` from the target).
-- loco_manipulation: the manipulation layout, and a target square ``target_side_mm`` to one side
-  of the start and ``target_ahead_mm`` up-slope, so the robot must turn and walk while it excavates.
+- loco_manipulation: the manipulation layout, and a target square ``target_ahead_mm`` ahead of the
+  start along its heading and ``target_side_mm`` to one side, so the robot must walk while it excavates.
 Out-of-distribution: loco_manipulation with irregular rocks, on each slope of ``ood.slopes_deg``.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,8 @@ def task_from_labels(labels: dict, weights: CostWeights, line_tolerance_mm: floa
     return Task(labels["task"], weights, tuple(labels["target_xy_mm"]) if labels.get("target_xy_mm") else None,
                 float(labels.get("target_half_mm", 30.0)), labels.get("line_y_mm"), line_tolerance_mm)
 
+
+PLACEMENT_ATTEMPTS = 20
 
 GEOMETRY_DEFAULTS = {
     "start_x_mm": [230.0, 370.0], "start_y_mm": [110.0, 150.0], "heading_deg": 20.0,
@@ -77,7 +80,7 @@ def policy_trials(task: str, n: int, seed: int, slope_deg: float, method: str, p
         if task == "locomotion":
             lo = g["locomotion"]
             side = float(rng.choice([-1.0, 1.0])) * float(rng.uniform(*lo["target_side_mm"]))
-            target = (start[0] + side, start[1] + float(rng.uniform(*lo["target_ahead_mm"])))
+            target = _ahead_of(start, orient, float(rng.uniform(*lo["target_ahead_mm"])), side)
             c = float(lo["path_clearance_mm"])
             path = [(start[0] + f * (target[0] - start[0]), start[1] + f * (target[1] - start[1]), c)
                     for f in np.linspace(0, 1, 8)]
@@ -91,16 +94,18 @@ def policy_trials(task: str, n: int, seed: int, slope_deg: float, method: str, p
             lo_y, hi_y = (float(v) for v in m["above_line_mm"])
             region = (max(40.0, start[0] - lat), min(560.0, start[0] + lat), line + lo_y, line + hi_y)
             k = int(m["obstacles"])
-            obstacles = _random_obstacles(rng, k, k, obstacle_kind, radius, region, [])
-            if len(obstacles) < k:
-                raise ValueError(f"params: policy.geometry.manipulation: {task} trial {i} has room for only "
-                                 f"{len(obstacles)} of its {k} obstacles in the band above_line_mm {[lo_y, hi_y]} "
-                                 f"x lateral_mm {lat}; widen the band")
+            for _ in range(PLACEMENT_ATTEMPTS):  # a fresh draw when the sequential placement boxed itself in
+                obstacles = _random_obstacles(rng, k, k, obstacle_kind, radius, region, [])
+                if len(obstacles) == k:
+                    break
+            else:
+                raise ValueError(f"params: policy.geometry.manipulation: {task} trial {i}: {PLACEMENT_ATTEMPTS} draws "
+                                 f"found room for only {len(obstacles)} of its {k} obstacles in the band "
+                                 f"above_line_mm {[lo_y, hi_y]} x lateral_mm {lat}; widen the band")
             if task == "loco_manipulation":
                 lm = g["loco_manipulation"]
-                side = float(rng.choice([-1.0, 1.0]))
-                target = (start[0] + side * float(rng.uniform(*lm["target_side_mm"])),
-                          start[1] + float(rng.uniform(*lm["target_ahead_mm"])))
+                side = float(rng.choice([-1.0, 1.0])) * float(rng.uniform(*lm["target_side_mm"]))
+                target = _ahead_of(start, orient, float(rng.uniform(*lm["target_ahead_mm"])), side)
         labels = {"task": task, "method": method, "target_xy_mm": None if target is None else [round(v, 3) for v in target],
                   "target_half_mm": half, "line_y_mm": None if line is None else round(line, 3),
                   "slope_deg": slope_deg, "obstacle_kind": obstacle_kind, "model": model_digest}
@@ -109,6 +114,14 @@ def policy_trials(task: str, n: int, seed: int, slope_deg: float, method: str, p
         spec = TrialSpec(protocol or task, i, seed, setup, (), labels, stop_on=("flip", "out_of_tank"))
         out.append(PolicyTrial(spec, Task(task, weights, target, half, line, tol)))
     return out
+
+
+def _ahead_of(start, orient_deg: float, ahead: float, side: float) -> tuple[float, float]:
+    """The point ``ahead`` mm along the start heading (up-slope + ``orient_deg``) and ``side`` mm to its
+    right (negative: left) of ``start``."""
+    phi = math.pi / 2 + math.radians(orient_deg)
+    return (start[0] + ahead * math.cos(phi) + side * math.sin(phi),
+            start[1] + ahead * math.sin(phi) - side * math.cos(phi))
 
 
 def _notes(task, target, half, line) -> str:
