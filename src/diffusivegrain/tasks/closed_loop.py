@@ -25,6 +25,7 @@ from typing import Callable
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from ..geometry import LOCOMOTION_ACTIONS, TANK_MM, match, wrap_angle
 from ..planning.search import state_record
@@ -35,7 +36,7 @@ from ..vision.poses import VISION_PX
 from ..worldmodels import SystemState
 from .definitions import Task
 
-TRACK_GATE_MM = 80.0  # an obstacle's detection in the next frame lies within this of where it was
+TRACK_GATE_MM = 150.0  # an obstacle's detection in the next frame lies within this of where it was (an avalanche carries one 8-10 cm)
 
 
 @dataclass(frozen=True)
@@ -80,12 +81,48 @@ def image_events(robots: list, limits: Limits, actions: list[str] | None = None)
     return out
 
 
+def update_tracks(tracked: np.ndarray, seen: np.ndarray, occluded: np.ndarray,
+                  hiding_place: Callable[[np.ndarray], np.ndarray | None] = lambda p: None) -> np.ndarray:
+    """Tracked obstacle centres (K, 2) after one frame's detections ``seen`` (M, 2).
+
+    ``occluded[k]``: track k's last position now lies where the camera may not see an obstacle
+    (under or beside the robot). The tracks in clear view are matched first, within
+    ``TRACK_GATE_MM``: an obstacle in view that is no longer seen there has moved, so it takes a
+    detection before a track the robot may simply be hiding. The rest are matched to what is left,
+    within the same gate. A track in view still unmatched has gone where the robot hides it: it
+    moves to ``hiding_place(last position)`` (the nearest robot pixel within the gate, None: none);
+    an occluded one keeps its last position."""
+    out = tracked.copy()
+    free = np.ones(len(seen), bool)
+    matched = np.zeros(len(tracked), bool)
+    for group in (np.flatnonzero(~occluded), np.flatnonzero(occluded)):
+        cols = np.flatnonzero(free)
+        for i, j, _ in match(tracked[group], seen[cols], TRACK_GATE_MM):
+            out[group[i]] = seen[cols[j]]
+            free[cols[j]] = False
+            matched[group[i]] = True
+    for k in np.flatnonzero(~matched & ~occluded):
+        place = hiding_place(tracked[k])
+        if place is not None:
+            out[k] = place
+    return out
+
+
 class Observer:
     """Depth frame -> SystemState: poses read by vision on its grid, obstacle identities tracked.
 
     The height map is made on the vision grid and resampled to ``model_grid`` (an image world
-    model's input), as the converter makes the datasets. An obstacle hidden in one frame keeps its
-    last position; obstacles are those seen in the first frame."""
+    model's input), as the converter makes the datasets. Obstacles are those seen in the first
+    frame; identities are kept by :func:`update_tracks`, with a track occluded when its last
+    position lies within ``occlusion_front_mm`` (ahead of the robot's centre) or
+    ``occlusion_rear_mm`` (behind it) of the robot's pixels. An obstacle hidden in a frame keeps
+    its last position."""
+
+    # an obstacle may be hidden while its centre is this near the robot's pixels: the vision's keep-out
+    # (VisionConfig.obstacle_front_pad_mm 6 ahead of the robot's centre, obstacle_rear_pad_mm 40
+    # behind it) and an obstacle radius (25 mm)
+    occlusion_front_mm = 31.0
+    occlusion_rear_mm = 65.0
 
     def __init__(self, model_grid: TankGrid | None = None):
         self.model_grid = model_grid
@@ -99,10 +136,8 @@ class Observer:
         if self.obstacles is None:
             self.obstacles = seen
         else:
-            tracked = self.obstacles.copy()
-            for i, j, _ in match(tracked, seen, TRACK_GATE_MM):
-                tracked[i] = seen[j]
-            self.obstacles = tracked
+            occluded, hiding_place = self._occlusion(self.obstacles, st.robot, st.robot_mask, vgrid)
+            self.obstacles = update_tracks(self.obstacles, seen, occluded, hiding_place)
         height, mpp, mask = hv, vgrid.mm_per_px, st.robot_mask
         if self.model_grid is not None and self.model_grid.shape != vgrid.shape:
             g = self.model_grid
@@ -112,6 +147,29 @@ class Observer:
             mpp = g.mm_per_px
         return SystemState(robot=st.robot, obstacles=self.obstacles.copy(), height_mm=height, mm_per_px=mpp,
                            extras={"robot_mask": mask})
+
+    def _occlusion(self, points: np.ndarray, robot, robot_mask: np.ndarray | None, grid: TankGrid):
+        """Which points the robot may hide, and where it hides a point (its nearest robot pixel, in
+        tank mm, when within ``TRACK_GATE_MM``)."""
+        if robot is None or robot_mask is None or not robot_mask.any():
+            return np.zeros(len(points), bool), lambda p: None
+        dist, (ri, ci) = ndimage.distance_transform_edt(~robot_mask, return_indices=True)
+        dist = dist * grid.mm_per_px
+
+        def pixel(p):
+            col, row = grid.to_px(np.asarray(p)[..., 0], np.asarray(p)[..., 1])
+            return (np.clip(np.round(row).astype(int), 0, dist.shape[0] - 1),
+                    np.clip(np.round(col).astype(int), 0, dist.shape[1] - 1))
+
+        def hiding_place(p):
+            r, c = pixel(p)
+            if dist[r, c] > TRACK_GATE_MM:
+                return None
+            return np.array(grid.to_mm(ci[r, c], ri[r, c]), float)
+
+        ahead = (points[:, 0] - robot[0]) * math.cos(robot[2]) + (points[:, 1] - robot[1]) * math.sin(robot[2]) > 0
+        reach = np.where(ahead, self.occlusion_front_mm, self.occlusion_rear_mm)
+        return dist[pixel(points)] <= reach, hiding_place
 
 
 @dataclass
