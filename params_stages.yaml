@@ -269,20 +269,20 @@ policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
   slope_deg: 20.0
   # Thresholds and step limits (the paper gives none): see README "Policy tasks".
   target_half_mm: 30.0        # locomotion target: a 6 cm square (the robot is 15 cm wide)
-  line_ahead_mm: 90.0         # manipulation line: 9 cm up-slope of the robot's start, ahead of its front legs
+  line_ahead_mm: 150.0        # manipulation line: 15 cm up-slope of the robot's start, 9 cm beyond its front hubs
   line_tolerance_mm: 20.0     # an obstacle is below the line when its centre is < 2 cm above it (~its radius)
-  max_steps: {manipulation: 12, locomotion: 20, loco_manipulation: 20}
+  max_steps: {manipulation: 20, locomotion: 20, loco_manipulation: 30}
   failure: {stall_steps: 3, stall_mm: 3.0, stall_deg: 3.0, wall_margin_mm: 40.0,
-            stall_tasks: [locomotion, loco_manipulation]}   # a stall ends these tasks' trials only
+            stall_tasks: [locomotion]}   # a stall ends these tasks' trials only
   geometry:                   # initial conditions (README "Policy tasks"; re-chosen by benchmarks/task_feasibility.py)
     start_x_mm: [230.0, 370.0]
     start_y_mm: [110.0, 150.0]
     heading_deg: 20.0         # up-slope +- this
     obstacle_radius_mm: [20.0, 25.0]
-    manipulation: {obstacles: 4, lateral_mm: 110.0, above_line_mm: [40.0, 150.0]}
-    locomotion: {target_ahead_mm: [110.0, 170.0], target_side_mm: [0.0, 80.0], hazards: 2,
+    manipulation: {obstacles: 4, lateral_mm: 110.0, above_line_mm: [25.0, 150.0]}
+    locomotion: {target_ahead_mm: [170.0, 230.0], target_side_mm: [0.0, 30.0], hazards: 2,
                  path_clearance_mm: 70.0, target_clearance_mm: 80.0}
-    loco_manipulation: {target_ahead_mm: [0.0, 40.0], target_side_mm: [60.0, 100.0]}
+    loco_manipulation: {target_ahead_mm: [45.0, 70.0], target_side_mm: [0.0, 30.0]}
   references: [random]        # reference rows: random (the floor, random actions) and/or simulator (the upper bound, the
                               # simulator as world model; 5-60 s per planned step on this physics, so measured with
                               # benchmarks/task_feasibility.py rather than in every repro)

@@ -14,8 +14,9 @@ moved less than ``stall_mm`` and turned less than ``stall_deg``) or the robot's 
 ``wall_margin_mm`` of a wall. Only the locomotion actions count towards a stall: the paper's FP, LFE
 and RFE are manipulation actions that trigger avalanches "while keeping the robot position change
 small", so a robot that stays put while excavating has not failed. A stall ends only the trials of
-``failure.stall_tasks`` (the tasks with a locomotion goal): in manipulation the robot's place is no
-goal, and a robot held by the obstacles it has brought down against its legs still excavates.
+``failure.stall_tasks`` (locomotion): where there are obstacles to move, a robot held by the ones it
+has brought down against its legs still excavates, and one that must still walk fails at the step
+limit.
 """
 from __future__ import annotations
 
@@ -53,7 +54,7 @@ class Limits:
         if not isinstance(steps, int) or steps < 1:
             raise ValueError(f"params: policy.max_steps.{task} must be a positive integer, got {steps!r}")
         f = p.get("failure", {})
-        stalls = task in f.get("stall_tasks", ("locomotion", "loco_manipulation"))
+        stalls = task in f.get("stall_tasks", ("locomotion",))
         return cls(steps, int(f.get("stall_steps", 3)) if stalls else 0, float(f.get("stall_mm", 3.0)),
                    float(f.get("stall_deg", 3.0)), float(f.get("wall_margin_mm", 40.0)))
 

@@ -42,10 +42,10 @@ PLACEMENT_ATTEMPTS = 20
 GEOMETRY_DEFAULTS = {
     "start_x_mm": [230.0, 370.0], "start_y_mm": [110.0, 150.0], "heading_deg": 20.0,
     "obstacle_radius_mm": [20.0, 25.0],
-    "manipulation": {"obstacles": 4, "lateral_mm": 110.0, "above_line_mm": [40.0, 150.0]},
-    "locomotion": {"target_ahead_mm": [110.0, 170.0], "target_side_mm": [0.0, 80.0], "hazards": 2,
+    "manipulation": {"obstacles": 4, "lateral_mm": 110.0, "above_line_mm": [25.0, 150.0]},
+    "locomotion": {"target_ahead_mm": [170.0, 230.0], "target_side_mm": [0.0, 30.0], "hazards": 2,
                    "path_clearance_mm": 70.0, "target_clearance_mm": 80.0},
-    "loco_manipulation": {"target_ahead_mm": [0.0, 40.0], "target_side_mm": [60.0, 100.0]},
+    "loco_manipulation": {"target_ahead_mm": [45.0, 70.0], "target_side_mm": [0.0, 30.0]},
 }
 
 
