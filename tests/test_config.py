@@ -108,8 +108,8 @@ def _set(d: dict, path: str, value):
      "line, must exceed line_tolerance_mm (20.0)"),
     ("policy.geometry.manipulation.above_line_mm", [25.0, 70.0],
      "policy.geometry.manipulation.above_line_mm: the band [25.0, 70.0] is narrower than the largest obstacle (50.0 mm"),
-    ("policy.geometry.loco_manipulation.target_side_mm", [0.0, 100.0],
-     "policy.geometry.loco_manipulation: target_ahead_mm [0.0, 40.0] and target_side_mm [0.0, 100.0] put the nearest "
+    ("policy.geometry.loco_manipulation.target_ahead_mm", [0.0, 70.0],
+     "policy.geometry.loco_manipulation: target_ahead_mm [0.0, 70.0] and target_side_mm [0.0, 30.0] put the nearest "
      "target 0.0 mm from the start"),
     ("policy.references", ["oracle"], "policy.references[0]: must be 'simulator' or 'random'"),
 ])

@@ -50,7 +50,8 @@ def _halted(bench) -> None:
 
 def test_sim_deploy_reaches_an_easy_locomotion_target(params):
     params["deploy"]["max_steps"] = 20
-    params["deploy"]["index"] = 4  # easy: the target 13 cm straight ahead (start heading -3 deg)
+    params["deploy"]["index"] = 4  # easy: the target 19 cm nearly straight ahead (start heading -3 deg)
+    params["policy"]["geometry"]["locomotion"]["hazards"] = 0  # and nothing in the way
     said = []
     rec = deploy_mod.deploy(params, SimRig(SimConfig()), KinematicModel(), "k" * 16, real=False, say=said.append)
     assert rec["success"] and rec["gt_success"] and rec["stop_reason"] == "success"
