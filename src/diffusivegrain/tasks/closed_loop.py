@@ -37,7 +37,8 @@ from ..vision.poses import VISION_PX
 from ..worldmodels import SystemState
 from .definitions import Task
 
-TRACK_GATE_MM = 150.0  # an obstacle's detection in the next frame lies within this of where it was (an avalanche carries one 8-10 cm)
+TRACK_GATE_MM = 150.0  # a hidden obstacle's next detection lies within this of where it was last seen
+VISIBLE_GATE_MM = 250.0  # an obstacle in view that is gone from its place has moved: an avalanche carries one up to 13 cm
 
 
 @dataclass(frozen=True)
@@ -88,17 +89,17 @@ def update_tracks(tracked: np.ndarray, seen: np.ndarray, occluded: np.ndarray,
 
     ``occluded[k]``: track k's last position now lies where the camera may not see an obstacle
     (under or beside the robot). The tracks in clear view are matched first, within
-    ``TRACK_GATE_MM``: an obstacle in view that is no longer seen there has moved, so it takes a
+    ``VISIBLE_GATE_MM``: an obstacle in view that is no longer seen there has moved, so it takes a
     detection before a track the robot may simply be hiding. The rest are matched to what is left,
-    within the same gate. A track in view still unmatched has gone where the robot hides it: it
+    within ``TRACK_GATE_MM``. A track in view still unmatched has gone where the robot hides it: it
     moves to ``hiding_place(last position)`` (the nearest robot pixel within the gate, None: none);
     an occluded one keeps its last position."""
     out = tracked.copy()
     free = np.ones(len(seen), bool)
     matched = np.zeros(len(tracked), bool)
-    for group in (np.flatnonzero(~occluded), np.flatnonzero(occluded)):
+    for group, gate in ((np.flatnonzero(~occluded), VISIBLE_GATE_MM), (np.flatnonzero(occluded), TRACK_GATE_MM)):
         cols = np.flatnonzero(free)
-        for i, j, _ in match(tracked[group], seen[cols], TRACK_GATE_MM):
+        for i, j, _ in match(tracked[group], seen[cols], gate):
             out[group[i]] = seen[cols[j]]
             free[cols[j]] = False
             matched[group[i]] = True
