@@ -54,7 +54,7 @@ def main() -> int:
     ap.add_argument("--policy", default="{}", help="JSON merged over params: policy (e.g. a new geometry)")
     ap.add_argument("--trials", type=int, default=None, help="per task and slope (default: the params' counts)")
     ap.add_argument("--rows", nargs="+", default=["simulator", "random"], choices=["simulator", "random"])
-    ap.add_argument("--tasks", nargs="+", default=list(TASKS), choices=list(TASKS))
+    ap.add_argument("--tasks", nargs="*", default=list(TASKS), choices=list(TASKS), help="Table 1 tasks (none: skip Table 1)")
     ap.add_argument("--slopes", type=float, nargs="*", default=None, help="Table 2 slopes (default: the params'; "
                                                                             "none: skip Table 2)")
     ap.add_argument("--rollouts", default="benchmarks/out/feasibility")

@@ -152,6 +152,9 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
     if refs:
         notes += ("reference rows, not methods: the upper bound plans like DiffusiveGRAIN over the simulator "
                   "itself (a perfect world model); the floor takes uniformly random actions; same trials and limits",)
+    if "simulator" not in refs:
+        notes += ("the upper bound on the same trials, geometry and limits is measured apart, by "
+                  "benchmarks/task_feasibility.py (feasibility.md beside this table)",)
     summary = {name: {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summarise(rs).items()}
                for name, rs in records.items()}
     with staged_outputs() as stage:  # tables, filmstrips and records land together or not at all
