@@ -154,7 +154,7 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
                   "itself (a perfect world model); the floor takes uniformly random actions; same trials and limits",)
     if "simulator" not in refs:
         notes += ("the upper bound on the same trials, geometry and limits is measured apart, by "
-                  "benchmarks/task_feasibility.py (feasibility.md beside this table)",)
+                  "benchmarks/task_feasibility.py (feasibility_table1.md and feasibility_table2.md beside this table)",)
     summary = {name: {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summarise(rs).items()}
                for name, rs in records.items()}
     with staged_outputs() as stage:  # tables, filmstrips and records land together or not at all
