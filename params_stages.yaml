@@ -265,7 +265,7 @@ policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
   rollouts_dir: rollouts/${size}
   world_models: {DiffusiveGRAIN: 'models/${size}/worldmodels/diffusivegrain.pt', GRAIN: 'models/${size}/grain/grain.pt'}
   trials: {manipulation: 10, locomotion: 10, loco_manipulation: 10}   # per task and method (paper: 10)
-  ood: {trials: 10, slopes_deg: [16.0, 20.0, 24.0], obstacle_kind: rock}   # per slope (paper: 20; 10 fit the default run)
+  ood: {trials: 20, slopes_deg: [16.0, 20.0, 24.0], obstacle_kind: rock}   # per slope (paper: 20)
   slope_deg: 20.0
   # Thresholds and step limits (the paper gives none): see README "Policy tasks".
   target_half_mm: 30.0        # locomotion target: a 6 cm square (the robot is 15 cm wide)
