@@ -33,11 +33,12 @@ from ..planning.search import state_record
 from ..rig.base import ActionCommand, DepthFrame
 from ..rig.calibration import CameraCalibration
 from ..vision import TankGrid, detect, height_map
-from ..vision.poses import VISION_PX
+from ..vision.poses import VISION_PX, VisionConfig
 from ..worldmodels import SystemState
 from .definitions import Task
 
 TRACK_GATE_MM = 150.0  # a hidden obstacle's next detection lies within this of where it was last seen
+OBSTACLE_RADIUS_MM = 25.0  # the largest policy obstacle
 VISIBLE_GATE_MM = 250.0  # an obstacle in view that is gone from its place has moved: an avalanche carries one up to 13 cm
 
 
@@ -117,14 +118,12 @@ class Observer:
     model's input), as the converter makes the datasets. Obstacles are those seen in the first
     frame; identities are kept by :func:`update_tracks`, with a track occluded when its last
     position lies within ``occlusion_front_mm`` (ahead of the robot's centre) or
-    ``occlusion_rear_mm`` (behind it) of the robot's pixels. An obstacle hidden in a frame keeps
-    its last position."""
+    ``occlusion_rear_mm`` (behind it) of the robot's pixels."""
 
-    # an obstacle may be hidden while its centre is this near the robot's pixels: the vision's keep-out
-    # (VisionConfig.obstacle_front_pad_mm 6 ahead of the robot's centre, obstacle_rear_pad_mm 40
-    # behind it) and an obstacle radius (25 mm)
-    occlusion_front_mm = 31.0
-    occlusion_rear_mm = 65.0
+    # an obstacle may be hidden while its centre is this near the robot's pixels: the vision's
+    # keep-out ahead of and behind the robot's centre, and an obstacle radius
+    occlusion_front_mm = VisionConfig.obstacle_front_pad_mm + OBSTACLE_RADIUS_MM
+    occlusion_rear_mm = VisionConfig.obstacle_rear_pad_mm + OBSTACLE_RADIUS_MM
 
     def __init__(self, model_grid: TankGrid | None = None):
         self.model_grid = model_grid
