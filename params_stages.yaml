@@ -23,16 +23,16 @@ sim:
     exchange_rate: 5.0              # two_layer: bed-rolling exchange per step per unit slope excess (BCRE gamma)
     release_rate: 0.5               # two_layer: share of a static surface's excess over maximum stability failing per step
     bulk_density_g_cm3: 1.5         # two_layer: packed glass beads
-    obstacle_friction_deg: 24.98    # Coulomb friction of an obstacle's base on the sand, identified in [24, 28.8]
+    obstacle_friction_deg: 28.74    # Coulomb friction of an obstacle's base on the sand, identified in [24, 28.8]
     max_slope_deg: 24.0             # steeper slopes are refused: the model does not represent them
     groom_amplitude_mm: 1.0
     groom_wavelength_mm: 60.0
   obstacle:         # identified by benchmarks/calibrate_sim.py within declared bounds (see there)
     pla_density_g_cm3: 1.24         # printed hemispheres: PLA
-    print_fill: 1.0                 # solid fraction (walls + infill), identified in [0.15, 1.0]
+    print_fill: 0.45                # solid fraction (walls + infill), identified in [0.15, 1.0]
     rock_density_g_cm3: 2.65        # rocks: granite
-    embed_mm: 3.0                   # burial below the surface, identified in [0, 8]
-    rft_n_cm3: 0.15                 # resistive-force coefficient (Li, Zhang & Goldman 2013), identified in [0.02, 0.5]
+    embed_mm: 2.0                   # burial below the surface, identified in [0, 8]
+    rft_n_cm3: 0.02                 # resistive-force coefficient (Li, Zhang & Goldman 2013), identified in [0.02, 0.5]
     restitution: 0.3                # obstacle-obstacle impacts
   leg:
     radius_mm: 30.0
@@ -44,8 +44,8 @@ sim:
     throw_distance_mm: 25.0
     throw_spread_mm: 18.0
   robot:
-    stride_mm: 54.8                 # identified against the AF fore-aft change, in [5, pi R = 94.2]
-    passive_drag_ratio: 6.0         # identified against the FP and LP fore-aft changes, in [2, 20]
+    stride_mm: 56.2                 # identified against the AF fore-aft change, in [5, pi R = 94.2]
+    passive_drag_ratio: 6.45        # identified against the FP and LP fore-aft changes, in [2, 20]
     com_height_mm: 30.0             # identified with it, in [30, 80]: at the lower bound (the leg hubs)
     gravity_slip_mm: 2.0
   camera:
@@ -120,7 +120,7 @@ capture:
       lone_trials: 7
       gaps_cm: [0, 2, 4, 6, 8]
       radius_mm: 25.0
-      leg_offset_mm: 40.0           # reference obstacle 4 cm up-slope of the leg's hub (identified in [35, 60])
+      leg_offset_mm: 35.3           # reference obstacle 3.5 cm up-slope of the leg's hub (identified in [35, 60])
       directions: [fore_aft, lateral]   # fore_aft: neighbour down the incline; also: fore_aft_up
     pre_robot:        # paper Sec. 3: 6 actions x 3 trials
       trials_per_action: 3

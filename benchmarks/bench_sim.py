@@ -3,6 +3,9 @@ capture stage with one process vs one per core.
 
     python benchmarks/bench_sim.py [--quick]
     python benchmarks/bench_sim.py --slopes      # an action's cost at 16 / 20 / 24 deg, both flow models side by side
+    python benchmarks/bench_sim.py --slopes --against 9eb8f65
+                                                 # the same for the default flow model, this tree beside another
+                                                 # revision's simulator (a temporary git worktree), in one run
 
 Prints medians over repeated runs of each case, and what the paper-size dataset would take.
 """
@@ -57,9 +60,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--slopes", action="store_true", help="only an action's cost by slope, both flow models")
+    ap.add_argument("--against", metavar="REV", help="with --slopes: the default flow model here beside REV's")
+    ap.add_argument("--models", nargs="+", default=["relaxation", "two_layer"], help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.slopes and args.against:
+        against(args.against, 5)
+        return
     if args.slopes:
-        slope_cost(5)
+        slope_cost(5, tuple(args.models))
         return
     repeats = 3 if args.quick else 7
     steps = 4 if args.quick else 8
@@ -106,7 +114,30 @@ def main() -> None:
     capture_workers(args.quick)
 
 
-def slope_cost(repeats: int) -> None:
+def against(rev: str, repeats: int) -> None:
+    """:func:`slope_cost` for the default flow model under another revision's simulator, then under
+    this tree's, one after the other in one run (the same benchmark code drives both)."""
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = Path(tmp) / "baseline"
+        subprocess.run(["git", "-C", str(root), "worktree", "add", "--detach", str(tree), rev], check=True,
+                       capture_output=True)
+        try:
+            for name, src in ((f"{rev} (baseline)", tree / "src"), ("this tree", root / "src")):
+                print(f"\n== {name}", flush=True)
+                env = {**os.environ, "PYTHONPATH": str(src)}
+                subprocess.run([sys.executable, __file__, "--slopes", "--models", "relaxation"], env=env, check=True,
+                               cwd=str(root))
+        finally:
+            subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force", str(tree)], check=False)
+
+
+def slope_cost(repeats: int, models: tuple[str, ...] = ("relaxation", "two_layer")) -> None:
     """Execute time of one action at 16, 20 and 24 deg under each flow model (sim.sand.flow_model),
     same trials otherwise, side by side in one run."""
     import dataclasses
@@ -122,7 +153,7 @@ def slope_cost(repeats: int) -> None:
             TrialSetup("robot", slope, (), 0.0, (300, 150), seed), [ActionCommand("AF")] * 3),
     }.items():
         print(f"  {name}")
-        for model in ("relaxation", "two_layer"):
+        for model in models:
             base = SimConfig()
             rig = SimRig(dataclasses.replace(base, sand=dataclasses.replace(base.sand, flow_model=model)))
             rig.connect()

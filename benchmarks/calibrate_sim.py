@@ -38,6 +38,7 @@ from diffusivegrain.config import load_params
 from diffusivegrain.reporting import paper_reference
 from diffusivegrain.rig import ActionCommand, ObstacleSpec, TrialSetup
 from diffusivegrain.sim import SimConfig, SimRig
+from diffusivegrain.sim.probes import excavate_near
 from diffusivegrain.sim.rig import PHYSICS_VERSION
 from diffusivegrain.utils.atomic import write_bytes_atomic
 
@@ -157,23 +158,18 @@ def robot_changes(values: dict, trials: int, slope=20.0, actions=None) -> dict:
 
 def untouched_move(values: dict, seeds: int) -> dict:
     """A lone hemisphere, one gantry leg ("left") excavating with its hub ``lead`` mm down-slope on
-    its axis (the geometry of ``sim_reach.py``): per lead, the median move (mm) over the terrains in
-    which the leg did not touch it, and the smaller of those medians (the calibrated quantity)."""
+    its axis (``sim_reach.excavate_near``): per lead, the median over the terrains of its move
+    before a leg first touched it (its whole move where none did; the avalanche carries an
+    obstacle near the pit into the leg's reach), the share of terrains where a leg touched it, and
+    the smaller of the medians (the calibrated quantity)."""
     rig = SimRig(sim_config(values))
     rig.connect()
-    x0, y0 = 300.0, 330.0
     out: dict = {}
     for lead in UNTOUCHED["leads_mm"]:
-        free = []
-        for seed in range(seeds):
-            rig.reset(TrialSetup("manipulator", UNTOUCHED["slope_deg"],
-                                 (ObstacleSpec(x0, y0, radius_mm=UNTOUCHED["radius_mm"]),), 0.0, None, 100 + seed))
-            o0 = rig.ground_truth()["obstacles"][0]
-            res = rig.execute(ActionCommand("left", (x0 + 75.0, y0 - lead), 0.0, park_after=True))
-            o1 = rig.ground_truth()["obstacles"][0]
-            if not any(e.startswith("leg_obstacle_contact") for e in res.events):
-                free.append(math.hypot(o1["x"] - o0["x"], o1["y"] - o0["y"]))
-        out[f"hub_{lead:g}mm"] = float(np.median(free)) if free else 0.0
+        trials = [excavate_near(rig, UNTOUCHED["slope_deg"], 300.0, 330.0, lead, 0.0, 100 + seed,
+                                UNTOUCHED["radius_mm"]) for seed in range(seeds)]
+        out[f"hub_{lead:g}mm"] = float(np.median([u for _, u, _ in trials]))
+        out[f"hub_{lead:g}mm_leg_contact"] = float(np.mean([c for _, _, c in trials]))
     out["untouched_move_mm"] = min(out[f"hub_{lead:g}mm"] for lead in UNTOUCHED["leads_mm"])
     return out
 
@@ -261,18 +257,20 @@ def grid_then_refine(keys: list, start: dict, score, steps: tuple[float, ...], l
     return best, best_r
 
 
-def fit_spacing(start: dict, repeats: int, log) -> tuple[dict, dict]:
+def fit_spacing(start: dict, repeats: int, seeds: int, log) -> tuple[dict, dict]:
     """Grid over the declared grid points, then coordinate refinement inside the bounds; a fit must
-    move the lone reference obstacle."""
+    move the lone reference obstacle and keep the untouched move at its target (the make-up sets how
+    the flow carries an obstacle as much as the friction does)."""
     def score(v: dict):
-        r = spacing_ratios(v, repeats)
+        r = {**spacing_ratios(v, repeats), **untouched_move(v, seeds)}
         return r, spacing_loss(r)
 
+    target = TARGETS["untouched_move_mm"]
     return grid_then_refine([p for p in PARAMS if p.grid and not p.key.startswith("sim.robot.")], start, score,
                             (0.5, 0.25), log,
                             lambda r: f"0 cm {r['fore_aft_ratio_0cm']:.2f}, 2 cm {r['fore_aft_ratio_2cm']:.2f}, "
-                                      f"lone {r['lone_mm']:.1f} mm",
-                            admissible=lambda r: r["lone_mm"] > 1.0)
+                                      f"lone {r['lone_mm']:.1f} mm, untouched {r['untouched_move_mm']:.1f} mm",
+                            admissible=lambda r: r["lone_mm"] > 1.0 and r["untouched_move_mm"] >= target)
 
 
 def fit_stride(values: dict, trials: int, log) -> tuple[dict, float]:
@@ -442,7 +440,7 @@ def main() -> None:
         log("\n## Fit: base friction -> untouched move 60-80 mm up-slope of an excavation at 20 deg")
         fitted, untouched = fit_friction(start, seeds, log)
         log("\n## Fit: obstacle mechanics and leg placement -> Fig. 3 fore-aft ratios at 0 and 2 cm")
-        fitted, fit_r = fit_spacing(fitted, repeats, log)
+        fitted, fit_r = fit_spacing(fitted, repeats, seeds, log)
         log("\n## Refit: base friction -> untouched move, at the fitted obstacle mechanics")
         fitted, untouched = fit_friction(fitted, seeds, log)
         log("\n## Fit: stride -> robot AF fore-aft")

@@ -55,12 +55,64 @@ def lone_displacement(sim: dict, seed: int = 5) -> float:
     return math.hypot(o1["x"] - o0["x"], o1["y"] - o0["y"])
 
 
-def test_heavier_and_deeper_obstacles_resist_the_flow_more():
-    light = lone_displacement({"obstacle": {"print_fill": 0.25}})
-    heavy = lone_displacement({"obstacle": {"print_fill": 1.0}})
-    buried = lone_displacement({"obstacle": {"print_fill": 0.25, "embed_mm": 7.0}})
-    assert light > 5.0
+def _flow_move(make_up: dict, cover: float, base_mm: float, push_mm: float = 0.0, moved_layer_mm: float = 0.0,
+               slope: float = 20.0) -> float:
+    """One chunk of the flow's force balance on a lone obstacle on a ``slope`` bed: the grains under a
+    ``cover`` share of its footprint moved ``base_mm`` down-slope (footprint mean), the grains
+    stopped at its rim ``push_mm``; the moving layer beside it is ``moved_layer_mm`` thick."""
+    from diffusivegrain.sim.sand import FlowAtRocks
+    from diffusivegrain.sim.world import SimWorld
+
+    cfg = SimConfig.from_dict({"obstacle": make_up})
+    world = SimWorld(cfg, slope, np.random.default_rng(0))
+    world.place_obstacle(Obstacle.make(300.0, 300.0, "hemisphere", 25.0, 0, cfg.obstacle))
+    world.sand.h_rest[:] = world.sand.h - moved_layer_mm
+    flow = FlowAtRocks(np.array([[0.0, -(base_mm + push_mm)]]), np.array([[0.0, -base_mm]]), np.array([cover]))
+    disp, _, _ = world._flow_mechanics(flow)
+    return -float(disp[0, 1])
+
+
+def test_grains_flowing_from_under_an_obstacle_carry_it_whatever_its_mass():
+    """The base rests on the grains: where most of the footprint flows, the obstacle rides them
+    (friction on the base is the drive, so the mass cancels); on a level bed, where little of it
+    flows, the base on static sand holds it. On 20 deg the weight's down-slope part helps: a body
+    5 deg short of sliding starts with a fifth of its base on flowing grains."""
+    light, solid = {"print_fill": 0.25, "rft_n_cm3": 0.15}, {"print_fill": 1.0, "rft_n_cm3": 0.15}
+    carried = _flow_move(light, cover=0.9, base_mm=9.0)  # the flowing cells' grains moved 10 mm
+    assert 8.0 < carried <= 10.0
+    assert _flow_move(solid, cover=0.9, base_mm=9.0) == pytest.approx(carried, rel=1e-6)
+    assert _flow_move(light, cover=0.2, base_mm=2.0) > 0.0
+    level = _flow_move(light, cover=0.9, base_mm=9.0, slope=0.0)
+    assert 0.0 < level < 10.0
+    assert _flow_move(light, cover=0.2, base_mm=2.0, slope=0.0) == 0.0
+    deep = _flow_move({**light, "embed_mm": 8.0}, cover=0.9, base_mm=9.0, slope=0.0)  # below the flowing layer
+    assert deep < level
+
+
+def test_heavier_and_deeper_obstacles_resist_the_push_of_the_flow_more():
+    """Sand stopped against an obstacle pushes its face (resistive force, no grains under it
+    flow): the base friction and the burial resist, so mass and depth hold it back."""
+    layer, rft = 6.0, {"rft_n_cm3": 0.15}
+    light = _flow_move({"print_fill": 0.25, **rft}, cover=0.0, base_mm=0.0, push_mm=10.0, moved_layer_mm=layer)
+    heavy = _flow_move({"print_fill": 1.0, **rft}, cover=0.0, base_mm=0.0, push_mm=10.0, moved_layer_mm=layer)
+    buried = _flow_move({"print_fill": 0.25, "embed_mm": 7.0, **rft}, cover=0.0, base_mm=0.0, push_mm=10.0,
+                        moved_layer_mm=layer)
+    assert light > 1.0
     assert heavy < 0.8 * light and buried < 0.8 * light
+
+
+def test_an_untouched_obstacle_rides_the_avalanche_up_slope_of_an_excavation():
+    """At 20 deg an obstacle 80 mm up-slope of the gantry leg's hub, which the leg never touches,
+    is carried down by the failing surface (the paper's title; the calibration target is the
+    median over terrains, this is one terrain)."""
+    rig = SimRig(SimConfig())
+    rig.connect()
+    rig.reset(TrialSetup("manipulator", 20.0, (ObstacleSpec(300.0, 330.0),), 0.0, None, 101))
+    o0 = rig.ground_truth()["obstacles"][0]
+    res = rig.execute(ActionCommand("left", (375.0, 250.0), 0.0, park_after=True))
+    o1 = rig.ground_truth()["obstacles"][0]
+    assert not any(e.startswith("leg_obstacle_contact") for e in res.events)
+    assert o0["y"] - o1["y"] > 10.0
 
 
 @pytest.mark.parametrize("slope", [16.0, 20.0, 24.0])

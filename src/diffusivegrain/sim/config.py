@@ -29,7 +29,7 @@ class SandConfig:
     flow_depth_mm: float = 5.0  # relaxation: thickness of the flowing surface layer (~15 grain diameters)
     relax: float = 0.4
     tol_mm: float = 0.01
-    obstacle_friction_deg: float = 24.98  # Coulomb friction of a rock/PLA base on glass beads; identified
+    obstacle_friction_deg: float = 28.74  # Coulomb friction of a rock/PLA base on glass beads; identified
     # two_layer: rolling grains drift at rolling_speed x |grad E| cells per step; exchange_rate: the
     # bed-rolling exchange per step per unit slope excess (BCRE's gamma, in steps); release_rate:
     # share of a static surface's excess height over maximum stability that fails per step
@@ -46,13 +46,13 @@ class ObstacleConfig:
     """Make-up and mechanics of the obstacles (declared bounds and sources: benchmarks/calibrate_sim.py)."""
 
     pla_density_g_cm3: float = 1.24  # printed hemispheres: PLA (NatureWorks Ingeo 4043D datasheet)
-    print_fill: float = 1.0  # solid fraction of a printed hemisphere (walls + infill); identified
+    print_fill: float = 0.45  # solid fraction of a printed hemisphere (walls + infill); identified
     rock_density_g_cm3: float = 2.65  # irregular rocks: granite
-    embed_mm: float = 3.0  # burial of a placed obstacle below the sand surface; identified
+    embed_mm: float = 2.0  # burial of a placed obstacle below the sand surface; identified
     # granular resistive-force coefficient (Li, Zhang & Goldman 2013): horizontal stress per depth
     # on a face moving through the sand; drag of the flowing layer and resistance of the buried
     # part are F = rft_n_cm3 * width * depth^2 / 2; identified
-    rft_n_cm3: float = 0.15
+    rft_n_cm3: float = 0.02
     restitution: float = 0.3  # obstacle-obstacle impacts in sand: estimate, not identified
 
 
@@ -75,8 +75,8 @@ class RobotConfig:
     length_mm: float = 150.0
     leg_x_mm: float = 67.5  # lateral offset of leg centres
     leg_y_mm: float = 60.0  # fore-aft offset of leg centres
-    stride_mm: float = 54.8  # forward travel of a rotating leg per interaction before slip; identified
-    passive_drag_ratio: float = 6.0  # planted leg resistance / rotating (fluidising) leg resistance; identified
+    stride_mm: float = 56.2  # forward travel of a rotating leg per interaction before slip; identified
+    passive_drag_ratio: float = 6.45  # planted leg resistance / rotating (fluidising) leg resistance; identified
     gravity_slip_mm: float = 2.0  # down-slope slip per interaction with all legs rotating, at 20 deg
     slip_per_deg: float = 0.03  # extra slip per degree of local up-hill pitch beyond the slope
     loose_slip_per_mm: float = 0.02  # extra slip per mm of disturbed sand under the leg

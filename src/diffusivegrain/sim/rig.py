@@ -24,7 +24,7 @@ PARK_Y_MM = 2000.0  # gantry park position, beyond the camera's view
 # what a trial produces (frames or ground truth), so trials from the old physics get new ids.
 # Edits that change no output (comments, refactors) keep it, and keep every captured trial.
 TWO_LAYER_KEYS = ("flow_model", "rolling_speed", "exchange_rate", "release_rate", "bulk_density_g_cm3")
-PHYSICS_VERSION = 6  # 6: an obstacle slides where its support's incline (tangent) exceeds the base friction; friction identified against the untouched move
+PHYSICS_VERSION = 7  # 7: an obstacle rides the grains flowing away from under it (carried by its base friction on the flowing share of its footprint)
 
 
 class SimRig(Rig):

@@ -43,13 +43,14 @@ _OFFS = np.array(
 
 @nb.njit(cache=True, nogil=True)
 def _relax(
-    h, flowing, owner, top, ring, centre, n_owner_cells, width_cells, disp, tan_start, tan_stop, sin_phi,
-    cos_phi, dx, flow_depth, relax, max_iters, tol, h_rest, tan_thin, stop_len,
+    h, flowing, owner, top, ring, centre, n_owner_cells, width_cells, disp, base, gave, tan_start, tan_stop,
+    sin_phi, cos_phi, dx, flow_depth, relax, max_iters, tol, h_rest, tan_thin, stop_len,
 ):
     """Iterate the flow rule in place. Returns (iterations, volume moved in mm^3).
 
     ``owner``/``top``/``ring``/``centre``: the :class:`RockMap` arrays; ``disp`` (K, 2) accumulates
-    each rock's displacement (mm).
+    each rock's tracer displacement (mm), ``base`` (K, 2) the part of it from sand leaving the rock's
+    footprint (the grains under it), and ``gave`` marks the cells that gave sand away.
 
     Only cells that may change are visited: a cell is revisited when it, or a neighbour, changed
     height or flow state in the previous iteration (all others are at rest by construction).
@@ -168,9 +169,12 @@ def _relax(
                         step = q * dx / flow_depth / n_owner_cells[oc]
                         disp[oc, 0] += step * dj / norm
                         disp[oc, 1] += step * di / norm
+                        base[oc, 0] += step * dj / norm
+                        base[oc, 1] += step * di / norm
                 if out > 0.0:
                     touched[i, j] = 1
                 if out > tol:
+                    gave[i, j] = 1
                     nxt[i, j] = 1
                     any_move = True
                     moved_total += out
@@ -299,6 +303,15 @@ def check_angles(slope_deg: float, angle_of_repose_deg: float, angle_max_stabili
         raise ValueError("sim.sand: angle_of_repose_deg must not exceed angle_max_stability_deg")
 
 
+@dataclass
+class FlowAtRocks:
+    """What the flowing surface layer did at each rock during one :meth:`SandBed.relax` call."""
+
+    displacement: np.ndarray  # (K, 2) mm: tracer displacement, grains leaving the footprint and arriving at it
+    base: np.ndarray  # (K, 2) mm: the part from grains leaving the footprint (mean over the footprint)
+    cover: np.ndarray  # (K,) share of the footprint's cells that gave sand away
+
+
 class SandBed:
     """The sand surface of the tank and its flow rule (``sim.sand.flow_model: relaxation``)."""
 
@@ -349,22 +362,26 @@ class SandBed:
         """Mark cells steeper than the angle of maximum stability as flowing."""
         self.flowing |= steepness_seed(self.h, self.tan_start, self.sin_phi, self.cos_phi, self.dx)
 
-    def relax(self, rocks: "RockMap | None" = None, max_iters: int | None = None) -> tuple[int, float, np.ndarray]:
-        """Run the flow rule. Returns (iterations, moved volume mm^3, rock displacement (K, 2) mm)."""
+    def relax(self, rocks: "RockMap | None" = None, max_iters: int | None = None) -> tuple[int, float, "FlowAtRocks"]:
+        """Run the flow rule. Returns (iterations, moved volume mm^3, what the flow did at each rock)."""
         if rocks is None:
             rocks = RockMap.empty(self.h.shape)
         cells = np.maximum(rocks.cells, 1.0)
         disp = np.zeros((len(cells), 2), dtype=np.float64)
+        base = np.zeros((len(cells), 2), dtype=np.float64)
+        gave = np.zeros(self.h.shape, dtype=np.uint8)
         iters, moved = _relax(
             self.h, self.flowing, rocks.owner, rocks.top, rocks.ring, rocks.centre, cells,
-            np.maximum(2.0 * np.sqrt(cells / math.pi), 1.0), disp, self.tan_start, self.tan_stop,
+            np.maximum(2.0 * np.sqrt(cells / math.pi), 1.0), disp, base, gave, self.tan_start, self.tan_stop,
             self.sin_phi, self.cos_phi, self.dx, self.flow_depth, self.relax_factor,
             max_iters or self.max_iters, self.tol, self.h_rest, self.tan_thin, self.h_stop_length,
         )
         self.flow_iterations += iters
         if not self.flowing.any():
             self.mark_rest()
-        return iters, moved, disp
+        mine = rocks.owner[gave.astype(bool)]
+        cover = np.bincount(mine[mine >= 0], minlength=len(cells))[: len(cells)] / cells
+        return iters, moved, FlowAtRocks(disp, base, np.minimum(cover, 1.0))
 
     def mark_rest(self) -> None:
         """The bed is at rest: sand added from here on (thrown, dumped) is a moving layer."""

@@ -13,7 +13,7 @@ import numpy as np
 from ..geometry import DANGER_HALF_ANGLE, body_to_tank, wrap_angle
 from .config import SimConfig
 from .obstacles import Obstacle, collide, impact, resolve_contacts, rock_map
-from .sand import SandBed, fit_plane
+from .sand import FlowAtRocks, SandBed, fit_plane
 from .two_layer import RollingAtRocks, TwoLayerBed
 
 BODY_LEG_OFFSETS = {  # body frame (x right, y forward), in units of (leg_x, leg_y)
@@ -61,6 +61,9 @@ class SimWorld:
                                 thin_stop_angle_deg=s.thin_flow_stop_angle_deg,
                                 h_stop_length_mm=s.h_stop_length_mm or 0.0)
         self.obstacles: list[Obstacle] = []
+        # where each obstacle was when a leg first touched it (benchmarks clear it before an action,
+        # to tell the avalanche's move from the leg's push)
+        self.first_touch: dict[int, tuple[float, float]] = {}
         self.robot: Pose | None = None
         self.manipulator: Pose | None = None  # bar centre and heading of the leg pair
         self.flipped = False
@@ -222,19 +225,24 @@ class SimWorld:
         return (np.zeros((K, 2)), np.zeros(K), np.zeros(K), self.cfg.obstacle.rft_n_cm3 * 1e-3,
                 math.tan(math.radians(self.cfg.sand.obstacle_friction_deg)))
 
-    def _flow_mechanics(self, tracer: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Each obstacle's displacement in the flow, from the surface layer's displacement t (the
-        tracer displacement, counted once per transferred volume) and a force balance.
+    def _flow_mechanics(self, flow: FlowAtRocks) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each obstacle's displacement in the flow: carried by the grains under it and pushed by
+        the grains against it, against what still holds it (a force balance per settle chunk).
 
-        Drag: granular resistive force theory (Li, Zhang & Goldman 2013) on the obstacle's face
-        in the moving layer, ``F_d = rft * w * h^2 / 2``, w the obstacle's width and h the moving
-        layer's thickness beside it (sand eroded or deposited since the bed was last at rest),
-        up to the obstacle's exposed height. It falls linearly to 0 as the obstacle catches up
-        with the layer, ``F = F_d (1 - v / t)``. Resistance: Coulomb friction of the base,
-        ``mu m g cos(slope)``, plus the buried part's resistance ``rft * w * embed^2 / 2``, less
-        the weight's down-slope component along the motion. Balance: ``v = t (1 - F_r / F_d)``,
-        0 when the flow cannot overcome the resistance. Returns the displacements, the dampings
-        ``F_d / |t|`` (N/mm) and the slacks ``max(F_r - F_d, 0)`` (N) for :func:`collide`."""
+        Two drives, each falling linearly to 0 as the obstacle catches up with its grains, as a
+        drag does, and neither able to pull: the grains under the flowing share ``c`` of the
+        footprint (:class:`FlowAtRocks`), moving ``d_c = b / c``, carry the base by Coulomb
+        friction, ``F_c = mu W cos(slope) c``; the grains stopped at its rim, moving
+        ``d_p = t - b``, push its face by granular resistive force (Li, Zhang & Goldman 2013),
+        ``F_p = rft w h^2 / 2``, h the moving layer's thickness beside it (sand eroded or deposited
+        since the bed was last at rest) up to its exposed height. Resistance ``F_r``: friction on
+        the share still on static sand, ``mu W cos(slope) (1 - c)``, the buried part below the
+        flowing layer, ``rft w max(embed - flow_depth, 0)^2 / 2`` (all of it where no sand under
+        it flows), and the weight's component against the motion. One drive alone moves it by
+        ``d (1 - F_r / F)``; both together, while it is slower than either, by
+        ``(F_c + F_p - F_r) / (F_c / |d_c| + F_p / |d_p|)`` along their force-weighted direction;
+        the obstacle takes the fastest of these. Returns the displacements, the dampings (N/mm)
+        and the slacks ``max(F_r - F_c - F_p, 0)`` (N) for :func:`collide`."""
         disp, damping, slack, rft, mu = self._mechanics_start()
         moved_layer = np.abs(self.sand.h - self.sand.h_rest)
         dx = self.sand.dx
@@ -246,16 +254,39 @@ class SimWorld:
             i0, i1 = max(int((ob.y - r) / dx), 0), min(int((ob.y + r) / dx) + 1, self.sand.ny)
             layer = float(moved_layer[i0:i1, j0:j1].max()) if j1 > j0 and i1 > i0 else 0.0
             h = min(layer, max(ob.peak_height, 0.0))
-            f_drag = 0.5 * rft * width * h * h
-            t = math.hypot(*tracer[k])
-            uy = tracer[k, 1] / t if t > 0 else 0.0
-            f_res = (mu * weight * self.sand.cos_phi + 0.5 * rft * width * ob.embed_mm ** 2
-                     + uy * weight * self.sand.sin_phi)  # up-slope motion lifts the weight
-            f_res = max(f_res, 0.0)
-            slack[k] = max(f_res - f_drag, 0.0)
-            if t > 0 and f_drag > f_res:
-                disp[k] = tracer[k] * (1.0 - f_res / f_drag)
-                damping[k] = f_drag / t
+            c = float(flow.cover[k])
+            normal = mu * weight * self.sand.cos_phi
+            drives = []  # (force N, displacement of its grains)
+            if c > 0.0:
+                drives.append((normal * c, flow.base[k] / c))
+            push = flow.displacement[k] - flow.base[k]
+            if h > 0.0 and np.any(push != 0.0):
+                drives.append((0.5 * rft * width * h * h, push))
+            buried = max(ob.embed_mm - (self.sand.flow_depth if c > 0.0 else 0.0), 0.0)
+            hold = normal * (1.0 - c) + 0.5 * rft * width * buried * buried
+            slack[k] = max(hold - sum(f for f, _ in drives), 0.0)
+
+            def resistance(d: np.ndarray) -> float:  # up-slope motion lifts the weight
+                return max(hold + d[1] / math.hypot(*d) * weight * self.sand.sin_phi, 0.0)
+
+            best, best_damping = np.zeros(2), 0.0
+            for f, d in drives:
+                t = math.hypot(*d)
+                if f > resistance(d):
+                    v = d * (1.0 - resistance(d) / f)
+                    if math.hypot(*v) > math.hypot(*best):
+                        best, best_damping = v, f / t
+            if len(drives) == 2:
+                (fc, dc), (fp, dp) = drives
+                tc, tp = math.hypot(*dc), math.hypot(*dp)
+                u = fc * dc / tc + fp * dp / tp
+                if math.hypot(*u) > 0.0:
+                    u = u / math.hypot(*u)
+                    speed = (fc + fp - resistance(u)) / (fc / tc + fp / tp)
+                    if math.hypot(*best) < speed <= min(tc, tp):
+                        best, best_damping = speed * u, fc / tc + fp / tp
+            disp[k], damping[k] = best, best_damping
+            slack[k] = max(slack[k], 0.0) if not best.any() else 0.0
         return disp, damping, slack
 
     def _riding_mechanics(self, rolling: RollingAtRocks) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -384,6 +415,7 @@ class SimWorld:
     def push_obstacle(self, k: int, heading: float, dist: float) -> None:
         """The leg knocks obstacle k backward to slide ``dist``; an obstacle in its way takes its
         share through the impact (:func:`impact`)."""
+        self.first_touch.setdefault(k, (self.obstacles[k].x, self.obstacles[k].y))
         disp = impact(self.obstacles, k, -math.cos(heading), -math.sin(heading), dist,
                       self.cfg.obstacle.restitution)
         for ob, (ddx, ddy) in zip(self.obstacles, disp):
