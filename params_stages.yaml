@@ -129,9 +129,10 @@ capture:
       both_legs_per_orientation: 60
       single_leg_per_orientation: 10
       steps: 10
-      # the hub is placed this far (uniform, mm) down-slope of a random obstacle: with the
-      # simulated rock mechanics an obstacle more than ~5 cm up-slope of the leg hardly moves
-      hub_lead_mm: [30.0, 55.0]
+      # the hub is placed this far (uniform, mm) down-slope of a random obstacle: within ~5 cm the
+      # leg or the flow brings it into the leg's reach; at 20 deg the failing surface carries one
+      # up to ~10 cm up-slope untouched (reports/simulator/reach.json)
+      hub_lead_mm: [30.0, 100.0]
     robot:            # paper Sec. 5.1: 5 x 3 AF + 3 x 3 x 5 other actions
       af_per_orientation: 5
       other_per_orientation: 3

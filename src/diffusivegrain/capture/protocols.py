@@ -130,7 +130,7 @@ def manipulator(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
     orientations = [float(o) for o in p.get("orientations_deg", [0, 15, 30])]
     plan = [(o, "both") for o in orientations for _ in range(both)]
     plan += [(o, leg) for o in orientations for leg in ("left", "right") for _ in range(single)]
-    lead = tuple(float(v) for v in p.get("hub_lead_mm", (30.0, 55.0)))
+    lead = tuple(float(v) for v in p.get("hub_lead_mm", (30.0, 100.0)))
     specs = []
     for i, (orient, group) in enumerate(plan):
         rng = _rng(seed, w, i)
