@@ -56,12 +56,18 @@ def score_rollout(path: str | Path, weights: CostWeights, limits: Limits, line_t
         if ev and failure is None:
             failure = ev[0]
     s = task.score(state.robot, state.obstacles)
+    # an obstacle the vision never found cannot be confirmed at its target: with fewer tracks than
+    # the obstacles placed (the trial's setup, as the operator placed them), the image score fails
+    placed = len(trial.meta["setup"].get("obstacles") or ())
+    unseen = max(placed - len(state.obstacles), 0) if task.kind != "locomotion" else 0
+    if unseen:
+        s["success"] = False
     plans = [st["plan"] for st in trial.steps if "plan" in st]
     agree = [p["action"] == p["reference"]["action"] for p in plans if "reference" in p]
     rec = {"trial_id": trial.trial_id, "task": labels["task"], "method": labels["method"], "index": trial.meta["index"],
            "slope_deg": trial.meta["slope_deg"], "steps": len(trial.steps), "failure": failure,
            "success": bool(s["success"] and failure is None), "mae_cm": s["mae_cm"],
-           "robot_cm": s.get("robot_cm"), "obstacle_cm": s.get("obstacle_cm"),
+           "robot_cm": s.get("robot_cm"), "obstacle_cm": s.get("obstacle_cm"), "obstacles_unseen": unseen,
            "final_cost": float(task.cost([state])[0]),
            "plan_seconds": [st["plan"]["seconds"] for st in trial.steps if "plan" in st],
            "model_steps": [st["plan"]["model_steps"] for st in trial.steps if "plan" in st],
