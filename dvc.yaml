@@ -24,6 +24,10 @@ stages:
       - sim
       - rig
       - capture
+      - policy.seed               # the experiment set starts from the policy tasks' layouts
+      - policy.geometry
+      - policy.target_half_mm
+      - policy.line_ahead_mm
     - params_sizes.yaml:
       - sizes.${size}.sim
       - sizes.${size}.capture

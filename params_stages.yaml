@@ -137,13 +137,17 @@ capture:
       af_per_orientation: 5
       other_per_orientation: 3
       steps: 14
-    experiment:       # held-out robot trials with obstacles near the front legs (dataset-evaluation table)
+    experiment:       # held-out robot trials, random actions (dataset-evaluation table, Table 3)
       trials: 60
       steps: 10
-      near_legs: 2                # 1..2 obstacles reach_mm up-slope of a front leg's hub
+      layout: tasks               # tasks: the policy tasks' initial conditions (policy.geometry), in turn;
+      task_seed: 1                #   drawn from this seed (the policy trials draw from policy.seed)
+      # layout near_legs: 1..near_legs obstacles reach_mm up-slope of a front leg's hub, jittered
+      # lateral_jitter_mm, plus up to others_max anywhere up-slope
+      near_legs: 2
       reach_mm: [40.0, 80.0]
       lateral_jitter_mm: 25.0
-      others_max: 0               # plus up to this many anywhere up-slope (1: 29 % of observations move, 0: 45 %)
+      others_max: 0
 
 preexperiments:     # writes reports/<size>/fig3_pre_experiments.png and pre_experiments.json
   analysis_px: 400

@@ -25,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
                          help="delete those trials, report them, and exit")
     args = ap.parse_args(argv)
     params = load_params(args.params)
-    plan = build_plan(params["capture"])
+    plan = build_plan(params["capture"], params.get("policy"))
     if args.protocol:
         plan = {k: v for k, v in plan.items() if k in args.protocol}
     rig = rig_from_params(params)

@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     require_inputs("convert", {r / "manifest.json": "capture" for r in raw})
     for r in raw:
         load_manifest(r)  # a damaged manifest stops here, before the MLflow run
-    plan = build_plan(params["capture"]) if params["capture"].get("protocols") else {}
+    plan = build_plan(params["capture"], params.get("policy")) if params["capture"].get("protocols") else {}
     report = {"size": params["size"], "datasets": {},
               "data": "SIMULATED: poses read from simulated depth images, compared against the simulator's ground "
                       "truth (settled frames only); the paper reports no pose-error figures",

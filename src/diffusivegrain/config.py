@@ -230,6 +230,8 @@ class ExperimentProtocolParams(ProtocolParams):
     trials: NonNegInt
     steps: PosInt
     obstacle_kind: Literal["hemisphere", "rock"] = None
+    layout: Literal["tasks", "near_legs"] = None
+    task_seed: NonNegInt = None
     near_legs: PosInt = None
     reach_mm: Annotated[list[NonNeg], Field(min_length=2, max_length=2)] = None
     lateral_jitter_mm: NonNeg = None

@@ -4,6 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from diffusivegrain.capture import build_plan, run_capture
+from diffusivegrain.config import load_params
 from diffusivegrain.sim import SimConfig, SimRig
 
 PLAN = {
@@ -17,8 +18,9 @@ PLAN = {
 
 
 def capture_tiny(root: Path) -> Path:
-    """3 manipulator + 3 robot trials (0/15/30 deg) and 1 experiment trial, 2 actions each."""
-    plan = build_plan(PLAN)
+    """3 manipulator + 3 robot trials (0/15/30 deg) and 1 experiment trial (a manipulation task's
+    layout), 2 actions each."""
+    plan = build_plan(PLAN, load_params(Path(__file__).resolve().parents[2] / "params.yaml")["policy"])
     with SimRig(SimConfig()) as rig:
         run_capture(rig, plan, root, "test", progress=False)
     return root

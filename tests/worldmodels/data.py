@@ -1,6 +1,6 @@
 """Tiny converted data for the world-model and evaluation tests: simulated, captured once per session.
 
-3 manipulator, 3 robot and 2 experiment trials (the experiment protocol: obstacles near the front
+3 manipulator, 3 robot and 2 experiment trials (the experiment protocol's near_legs layout: obstacles near the front
 legs) of 2 actions and 5 spacing trials (gaps 0 and 8 cm, fore-aft and lateral, one lone), converted at 32 px (2 x 2 ViT patches of 16 px), augmented robot data."""
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ PLAN = {
     "protocols": {
         "manipulator": {"both_legs_per_orientation": 1, "single_leg_per_orientation": 0, "steps": 2},
         "robot": {"af_per_orientation": 1, "other_per_orientation": 0, "steps": 2},
-        "experiment": {"trials": 2, "steps": 2},
+        "experiment": {"trials": 2, "steps": 2, "layout": "near_legs"},
         "pre_spacing": {"repeats": 1, "lone_trials": 1, "gaps_cm": [0, 8], "radius_mm": 25.0, "leg_offset_mm": 50.0,
                         "directions": ["fore_aft", "lateral"]},
     },

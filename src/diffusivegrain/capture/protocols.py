@@ -173,15 +173,20 @@ def robot(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
     return specs
 
 
-def experiment(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
+def experiment(p: dict, seed: int, slope_deg: float, policy: dict | None = None) -> list[TrialSpec]:
     """Held-out robot trials with obstacles and random actions (the dataset-evaluation set).
 
-    As in the paper's tasks, obstacles sit where the legs' avalanches reach them: 1..``near_legs``
-    obstacles are centred ``reach_mm`` up-slope of a front leg's hub (the manipulator set excavates
-    40-95 mm down-slope of an obstacle), ``lateral_jitter_mm`` of lateral spread; up to
-    ``others_max`` more lie anywhere in the up-slope field."""
+    ``layout: tasks`` (the default): trial i starts from an initial condition of the policy task
+    ``TASKS[i % 3]``, drawn as the policy trials' are (``policy``: ``params: policy``, its geometry)
+    but from the seed ``task_seed``, and takes ``steps`` actions uniform over the six: no method's
+    plan, in the layouts the methods plan in.
+
+    ``layout: near_legs``: 1..``near_legs`` obstacles centred ``reach_mm`` up-slope of a front leg's
+    hub, ``lateral_jitter_mm`` of lateral spread; up to ``others_max`` more anywhere up-slope."""
     w = "experiment"
     n, steps = p["trials"], p["steps"]
+    if p.get("layout", "tasks") == "tasks":
+        return _experiment_in_task_layouts(p, seed, slope_deg, policy)
     kind = p.get("obstacle_kind", "hemisphere")
     reach = tuple(float(v) for v in p.get("reach_mm", [40.0, 80.0]))
     jitter = float(p.get("lateral_jitter_mm", 25.0))
@@ -215,18 +220,43 @@ def experiment(p: dict, seed: int, slope_deg: float) -> list[TrialSpec]:
     return specs
 
 
+def _experiment_in_task_layouts(p: dict, seed: int, slope_deg: float, policy: dict | None) -> list[TrialSpec]:
+    from .task_layouts import TASKS, task_layout
+
+    if policy is None:
+        raise ValueError("params: capture.protocols.experiment.layout 'tasks' draws the policy tasks' layouts "
+                         "and needs the policy section")
+    task_seed = int(p.get("task_seed", 1))
+    if task_seed == int(policy.get("seed", 0)):
+        raise ValueError(f"params: capture.protocols.experiment.task_seed {task_seed} equals policy.seed: the "
+                         "experiment set would start from the policy trials' own initial conditions")
+    kind = p.get("obstacle_kind", "hemisphere")
+    names = list(ROBOT_ACTIONS)
+    specs = []
+    for i in range(p["trials"]):
+        task = TASKS[i % len(TASKS)]
+        setup, _, _ = task_layout(task, i // len(TASKS), task_seed, slope_deg, policy, kind)
+        rng = _rng(seed, "experiment", i)
+        actions = tuple(ActionCommand(names[int(rng.integers(len(names)))]) for _ in range(p["steps"]))
+        specs.append(TrialSpec("experiment", i, seed, setup, actions,
+                               {"orientation_deg": setup.orientation_deg, "layout": "tasks", "task": task}))
+    return specs
+
+
 BUILDERS = {"pre_spacing": pre_spacing, "pre_robot": pre_robot, "manipulator": manipulator,
             "robot": robot, "experiment": experiment}
 
 
-def build_plan(capture_params: dict) -> dict[str, list[TrialSpec]]:
+def build_plan(capture_params: dict, policy_params: dict | None = None) -> dict[str, list[TrialSpec]]:
     """Expand ``params.capture`` into trial specs for every enabled protocol (checked by the
-    params schema, :mod:`diffusivegrain.config`)."""
+    params schema, :mod:`diffusivegrain.config`); ``policy_params`` (``params.policy``) gives the
+    task layouts the experiment set starts from."""
     validate_section("capture", capture_params)
     seed, slope = capture_params.get("seed", 0), capture_params.get("slope_deg", 20.0)
     protos = capture_params.get("protocols") or {}
     plan = {}
     for name, p in protos.items():
         if p.get("enabled", True):
-            plan[name] = BUILDERS[name](p, seed, float(p.get("slope_deg", slope)))
+            extra = {"policy": policy_params} if name == "experiment" else {}
+            plan[name] = BUILDERS[name](p, seed, float(p.get("slope_deg", slope)), **extra)
     return plan

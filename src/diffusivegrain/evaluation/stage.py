@@ -25,8 +25,9 @@ from .dataset_eval import evaluate_method, load_samples
 from .eaa import eaa_effect
 from .table3 import LABELS, paired_differences, write_table3
 
-NOTE = ("SIMULATED: our simulated rig's experiment set (held-out robot trials with obstacles near the "
-        "front legs), test trials only; the paper's numbers come from its physical experiments.")
+NOTE = ("SIMULATED: our simulated rig's experiment set (held-out robot trials from the policy tasks' "
+        "initial conditions, random actions), test trials only; the paper's numbers come from its physical "
+        "experiments.")
 
 
 def build_method(name: str, file: str | None, spec: InputSpec, params: dict):

@@ -16,10 +16,9 @@ from typing import Sequence
 
 import numpy as np
 
+from ..capture.task_layouts import TASKS
 from ..planning.costs import CostWeights, line_targets, loco_manipulation_cost, locomotion_cost, manipulation_cost
 from ..worldmodels import SystemState
-
-TASKS = ("manipulation", "locomotion", "loco_manipulation")
 
 
 @dataclass(frozen=True)
