@@ -36,6 +36,7 @@ from diffusivegrain.tasks.rollouts import run_rollouts
 from diffusivegrain.tasks.scoring import score_rollout
 from diffusivegrain.tasks.tables import summarise
 from diffusivegrain.tasks.trials import policy_trials
+from diffusivegrain.sim.rig import PHYSICS_VERSION
 from diffusivegrain.utils.atomic import write_bytes_atomic
 
 GOALS = {"simulator": (">=", {"table1": 0.8, "table2": 0.6}), "random": ("<=", {"table1": 0.1, "table2": 0.1})}
@@ -108,7 +109,7 @@ def main() -> int:
     if args.out:
         out = Path(args.out)
         doc = {"command": " ".join(["python", "benchmarks/task_feasibility.py", *sys.argv[1:]]),
-               "policy": p, "planning": pl, "results": results}
+               "physics_version": PHYSICS_VERSION, "policy": p, "planning": pl, "results": results}
         write_bytes_atomic(out.with_suffix(".json"), json.dumps(doc, indent=1, default=float).encode())
         write_bytes_atomic(out.with_suffix(".md"), markdown(doc).encode())
     return 0
@@ -119,7 +120,8 @@ def markdown(doc: dict) -> str:
     lines = ["# Task feasibility: the upper bound and the random floor", "",
              "SIMULATED: the simulator as its own world model (the upper bound, a perfect model, never a "
              "method) and uniformly random actions (the floor), on the policy stage's trials, scored from "
-             "the images as the stage scores them. Success with a Wilson 95 % interval.", "",
+             "the images as the stage scores them. Success with a Wilson 95 % interval. Simulator physics "
+             f"version {doc['physics_version']}.", "",
              f"`{doc['command']}`", "",
              "| table | task | slope | row | success | Wilson 95 % | goal | met | MAE, cm | plan s/step | stops |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -81,23 +81,28 @@ def test_greedy_stops_when_no_action_lowers_the_cost(tmp_path):
     assert not score_rollout(path, W, LIMITS, 20.0)["success"]
 
 
-def test_an_obstacle_the_images_never_show_fails_the_image_score(tmp_path):
-    """Two obstacles placed, both below the line by ground truth's reckoning except the one the
-    vision cannot see (a 9 mm cap, under its detection threshold), which lies above it: the tracks
-    hold one obstacle, below the line, and the image score must still fail."""
+def test_an_obstacle_the_images_never_show_fails_the_score_and_does_not_end_the_trial(tmp_path):
+    """Two obstacles placed: one below the line, and one above it that the vision cannot see (a
+    9 mm cap, under its detection threshold). The tracks hold the first alone, below the line:
+    without the placed count the loop would stop at once on a success the images cannot confirm;
+    with it the trial goes on, and the score fails."""
     line_y = 400.0
-    task = Task("manipulation", W, None, 30.0, line_y, 20.0)
     setup = TrialSetup("robot", 20.0, (ObstacleSpec(300.0, 300.0, radius_mm=25.0), ObstacleSpec(450.0, 470.0, radius_mm=9.0)),
                        0.0, (300.0, 140.0), 3)
     labels = {"task": "manipulation", "method": "test", "target_xy_mm": None, "target_half_mm": 30.0,
               "line_y_mm": line_y, "slope_deg": 20.0, "obstacle_kind": "hemisphere"}
-    pt = PolicyTrial(TrialSpec("manipulation", 0, 0, setup, (), labels, stop_on=("flip", "out_of_tank")), task)
-    with SimRig(SimConfig()) as rig:
-        [path] = run_rollouts(rig, [pt], lambda task, *_: GreedySearch(NoChange(), task.cost),
-                              lambda kind: LIMITS, tmp_path, progress=False)
-    rec = score_rollout(path, W, LIMITS, 20.0)
-    assert rec["obstacles_unseen"] == 1 and rec["obstacle_cm"] == 0.0  # the one it sees is below the line
-    assert not rec["success"] and not rec["gt_success"]
+    recs = {}
+    for placed in (0, 2):
+        task = Task("manipulation", W, None, 30.0, line_y, 20.0, placed=placed)
+        pt = PolicyTrial(TrialSpec("manipulation", placed, 0, setup, (), labels, stop_on=("flip", "out_of_tank")), task)
+        with SimRig(SimConfig()) as rig:
+            [path] = run_rollouts(rig, [pt], lambda task, *_: TreeSearch(KinematicModel(), task.cost, horizon=1),
+                                  lambda kind: Limits(max_steps=2), tmp_path, progress=False)
+        recs[placed] = score_rollout(path, W, Limits(max_steps=2), 20.0)
+    assert recs[0]["steps"] == 0 and recs[2]["steps"] == 2  # the placed count keeps the loop going
+    for rec in recs.values():  # re-scored with the setup's count either way
+        assert rec["obstacles_unseen"] == 1 and rec["obstacle_cm"] == 0.0  # the one it sees is below the line
+        assert not rec["success"] and not rec["gt_success"]
 
 
 def test_policy_trials_are_paired_across_methods():

@@ -7,7 +7,10 @@
 - locomotion: bring the robot's centre into the target square (centre ``target_xy_mm``, half side
   ``target_half_mm``); the MAE is the robot-to-centre distance.
 - loco_manipulation: both at once; its MAE is the mean of the two parts (both are reported).
-Success needs every part within its threshold. Every method is scored by the same function.
+Success needs every part within its threshold, and, where obstacles are to be moved, as many tracked
+obstacles as the trial placed (``placed``: an obstacle the vision never found cannot be confirmed at
+its target; the operator of the real rig knows how many they put down). Every method is scored by
+the same function.
 """
 from __future__ import annotations
 
@@ -30,6 +33,7 @@ class Task:
     line_y_mm: float | None = None
     line_tolerance_mm: float = 10.0  # an obstacle counts as below the line within this
     missing_robot_cost: float = 1.0e3  # a prediction without a visible robot (lost, flipped)
+    placed: int = 0  # obstacles the trial placed (0: not known)
 
     def __post_init__(self) -> None:
         if self.kind not in TASKS:
@@ -82,7 +86,8 @@ class Task:
             o = np.asarray(obstacles, float).reshape(-1, 2)
             above = np.maximum(o[:, 1] - self.line_y_mm, 0.0) if len(o) else np.zeros(0)
             out["obstacle_cm"] = float(above.mean()) / 10.0 if len(o) else float("nan")
-            ok &= bool(len(o) > 0 and np.all(above <= self.line_tolerance_mm))
+            out["obstacles_unseen"] = max(self.placed - len(o), 0)
+            ok &= bool(len(o) > 0 and np.all(above <= self.line_tolerance_mm) and not out["obstacles_unseen"])
         parts = [out[k] for k in ("robot_cm", "obstacle_cm") if k in out]
         out["mae_cm"] = float(np.mean(parts))
         out["success"] = bool(ok)

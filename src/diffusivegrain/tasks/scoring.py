@@ -44,7 +44,7 @@ def stop_reason(steps: list[dict], failure: str | None, success: bool, limits: L
 def score_rollout(path: str | Path, weights: CostWeights, limits: Limits, line_tolerance_mm: float) -> dict:
     trial = RawTrial(path)
     labels = trial.meta["labels"]
-    task = task_from_labels(labels, weights, line_tolerance_mm)
+    task = task_from_labels(labels, weights, line_tolerance_mm, placed=len(trial.meta["setup"].get("obstacles") or ()))
     frames = [trial.steps[0]["frame_before"]] if trial.steps else [0]
     frames += [s["frame_after"] for s in trial.steps]
     observe = Observer()
@@ -56,18 +56,12 @@ def score_rollout(path: str | Path, weights: CostWeights, limits: Limits, line_t
         if ev and failure is None:
             failure = ev[0]
     s = task.score(state.robot, state.obstacles)
-    # an obstacle the vision never found cannot be confirmed at its target: with fewer tracks than
-    # the obstacles placed (the trial's setup, as the operator placed them), the image score fails
-    placed = len(trial.meta["setup"].get("obstacles") or ())
-    unseen = max(placed - len(state.obstacles), 0) if task.kind != "locomotion" else 0
-    if unseen:
-        s["success"] = False
     plans = [st["plan"] for st in trial.steps if "plan" in st]
     agree = [p["action"] == p["reference"]["action"] for p in plans if "reference" in p]
     rec = {"trial_id": trial.trial_id, "task": labels["task"], "method": labels["method"], "index": trial.meta["index"],
            "slope_deg": trial.meta["slope_deg"], "steps": len(trial.steps), "failure": failure,
            "success": bool(s["success"] and failure is None), "mae_cm": s["mae_cm"],
-           "robot_cm": s.get("robot_cm"), "obstacle_cm": s.get("obstacle_cm"), "obstacles_unseen": unseen,
+           "robot_cm": s.get("robot_cm"), "obstacle_cm": s.get("obstacle_cm"), "obstacles_unseen": s.get("obstacles_unseen", 0),
            "final_cost": float(task.cost([state])[0]),
            "plan_seconds": [st["plan"]["seconds"] for st in trial.steps if "plan" in st],
            "model_steps": [st["plan"]["model_steps"] for st in trial.steps if "plan" in st],

@@ -18,10 +18,12 @@ class PolicyTrial:
     task: Task
 
 
-def task_from_labels(labels: dict, weights: CostWeights, line_tolerance_mm: float) -> Task:
-    """The task a recorded rollout was run on (its trial labels), to re-score it."""
+def task_from_labels(labels: dict, weights: CostWeights, line_tolerance_mm: float, placed: int = 0) -> Task:
+    """The task a recorded rollout was run on (its trial labels; ``placed``: the obstacles its setup
+    placed), to re-score it."""
     return Task(labels["task"], weights, tuple(labels["target_xy_mm"]) if labels.get("target_xy_mm") else None,
-                float(labels.get("target_half_mm", 30.0)), labels.get("line_y_mm"), line_tolerance_mm)
+                float(labels.get("target_half_mm", 30.0)), labels.get("line_y_mm"), line_tolerance_mm,
+                placed=placed)
 
 
 def policy_trials(task: str, n: int, seed: int, slope_deg: float, method: str, p: dict, weights: CostWeights,
@@ -39,5 +41,5 @@ def policy_trials(task: str, n: int, seed: int, slope_deg: float, method: str, p
                   "target_half_mm": half, "line_y_mm": None if line is None else round(line, 3),
                   "slope_deg": slope_deg, "obstacle_kind": obstacle_kind, "model": model_digest}
         spec = TrialSpec(protocol or task, i, seed, setup, (), labels, stop_on=("flip", "out_of_tank"))
-        out.append(PolicyTrial(spec, Task(task, weights, target, half, line, tol)))
+        out.append(PolicyTrial(spec, Task(task, weights, target, half, line, tol, placed=len(setup.obstacles))))
     return out
