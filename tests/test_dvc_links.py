@@ -29,7 +29,7 @@ RESUME = textwrap.dedent("""\
 
     step = int(sys.argv[1])
     params = load_params("params.yaml")
-    plan = {"pre_robot": build_plan(params["capture"])["pre_robot"][: 2 + step]}
+    plan = {"pre_robot": build_plan(params["capture"], params["policy"])["pre_robot"][: 2 + step]}
     with rig_from_params(params) as rig:
         run_capture(rig, plan, "raw", "smoke", progress=False)
     run = Path("models/checkpoints/run")
