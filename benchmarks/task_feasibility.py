@@ -12,8 +12,10 @@ scored from their images as the stage scores them, and the success rates are pri
     python benchmarks/task_feasibility.py --policy '{"geometry": {"manipulation": {"above_line_mm": [30, 80]}}}'
 
 ``--policy`` (JSON) is merged over ``params: policy`` and checked by the params schema, so a new
-geometry can be tried without editing the params files. Rollouts are raw trials under ``--rollouts``
-(a trial already recorded there with the same setup is reused). Goals (README "Policy tasks"):
+geometry can be tried without editing the params files. Rollouts are raw trials under
+``--rollouts/<settings>/<row>``, ``<settings>`` a digest of the merged ``policy`` and ``planning``
+params: a trial's id covers its setup, not its step limits or search, so a trial is reused only
+when it was recorded under the same settings. Goals (README "Policy tasks"):
 upper bound >= 80 % per Table 1 task and >= 60 % per Table 2 slope, floor <= 10 %.
 
 Set OMP_NUM_THREADS=1 on a shared machine.
@@ -21,6 +23,7 @@ Set OMP_NUM_THREADS=1 on a shared machine.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import statistics
 import sys
@@ -59,6 +62,9 @@ def main() -> int:
     ap.add_argument("--slopes", type=float, nargs="*", default=None, help="Table 2 slopes (default: the params'; "
                                                                             "none: skip Table 2)")
     ap.add_argument("--rollouts", default="benchmarks/out/feasibility")
+    ap.add_argument("--shard", default="0/1", metavar="I/N",
+                    help="run only the trials whose index is I modulo N (one process per core; a later run "
+                         "without --shard reuses their rollouts and reports all)")
     ap.add_argument("--out", default=None, help="also write the figures to OUT.json and OUT.md")
     args = ap.parse_args()
     params = load_params(args.params)
@@ -74,15 +80,22 @@ def main() -> int:
                int(args.trials or p["ood"]["trials"])) for s in slopes]
     print(f"planner: {pl['mode']} (horizon {pl['horizon']}, gamma {pl['gamma']}, beam {pl.get('beam_width')}); "
           f"geometry: {json.dumps(p.get('geometry', {}))}", flush=True)
+    shard, shards = (int(v) for v in args.shard.split("/"))
+    if not 0 <= shard < shards:
+        raise SystemExit(f"--shard {args.shard}: need 0 <= I < N")
+    settings = hashlib.sha256(json.dumps({"policy": p, "planning": pl}, sort_keys=True, default=float)
+                              .encode()).hexdigest()[:10]
+    print(f"rollouts: {Path(args.rollouts) / settings}", flush=True)
     results = []
     with rig_from_params({**params, "rig": {**params["rig"], "type": "sim"}}) as rig:
         for table, task, slope, kind, protocol, n in cells:
-            trials = {row: policy_trials(task, n, p["seed"], slope, row, p, weights, kind, protocol=protocol)
+            trials = {row: [pt for pt in policy_trials(task, n, p["seed"], slope, row, p, weights, kind,
+                                                       protocol=protocol) if pt.spec.index % shards == shard]
                       for row in args.rows}
             for row in args.rows:
                 t0 = time.perf_counter()
                 paths = run_rollouts(rig, trials[row], planner_factory(row, None, pl), limits,
-                                     Path(args.rollouts) / row, progress=False, desc=f"{protocol} {row}")
+                                     Path(args.rollouts) / settings / row, progress=False, desc=f"{protocol} {row}")
                 recs = [score_rollout(q, weights, limits(pt.task.kind), float(p["line_tolerance_mm"]))
                         for q, pt in zip(paths, trials[row])]
                 s = summarise(recs)

@@ -598,6 +598,7 @@ class PolicyParams(Section):
     target_half_mm: Pos = None
     line_ahead_mm: Pos = None
     line_tolerance_mm: NonNeg = None
+    line_aim_mm: NonNeg = None        # the planner's obstacle targets: this far above the line, inside the tolerance
     max_steps: TaskCounts = None
     failure: FailureParams = None
     geometry: PolicyGeometry = None
@@ -608,6 +609,10 @@ class PolicyParams(Section):
     @model_validator(mode="after")
     def _starts_outside_targets(self):
         """No obstacle starts inside its target region, no robot inside its target square."""
+        if self.line_aim_mm is not None and self.line_tolerance_mm is not None \
+                and self.line_aim_mm > self.line_tolerance_mm:
+            raise ValueError(f"line_aim_mm ({self.line_aim_mm}) must not exceed line_tolerance_mm "
+                             f"({self.line_tolerance_mm}): the planner would aim outside the success band")
         g = self.geometry
         if g is None:
             return self

@@ -126,3 +126,38 @@ def test_a_band_too_narrow_for_its_obstacles_is_an_error_naming_the_key():
          "geometry": {"manipulation": {"obstacles": 4, "lateral_mm": 50.0, "above_line_mm": [25.0, 75.0]}}}
     with pytest.raises(ValueError, match=r"policy\.geometry\.manipulation.*only \d of its 4 obstacles"):
         policy_trials("manipulation", 3, 0, 20.0, "GRAIN", p, W)
+
+
+def test_planner_aims_inside_the_success_band_and_scores_to_the_line():
+    """With ``line_aim_mm`` the manipulation cost of an obstacle ends inside the success band (its
+    target is the line raised by the aim), while success and MAE are still measured to the line."""
+    robot = [300.0, 100.0, math.pi / 2]
+    line = 300.0
+    far = [[500.0, 500.0]]  # a second obstacle far from the robot: its risk term barely changes
+
+    def cost(task, y):
+        from diffusivegrain.worldmodels import SystemState
+        return float(task.cost([SystemState(robot=robot, obstacles=[[300.0, y]] + far)])[0])
+
+    flat = Task("manipulation", W, None, 30.0, line, 20.0)
+    aimed = Task("manipulation", W, None, 30.0, line, 20.0, line_aim_mm=10.0)
+    # 5 mm above the line: the line's target still pulls it down, the aimed one does not
+    assert cost(flat, line + 5.0) > cost(flat, line - 5.0) + 0.3
+    assert cost(aimed, line + 5.0) == pytest.approx(cost(aimed, line - 5.0), abs=0.02)
+    # above the aim the aimed target pulls it down as the line's does, 1 cm less
+    assert cost(aimed, line + 40.0) - cost(aimed, line + 15.0) == pytest.approx(
+        cost(flat, line + 40.0) - cost(flat, line + 15.0), rel=0.05)
+    # scored to the line whatever the aim
+    assert aimed.score(None, [[300.0, line + 15.0]])["obstacle_cm"] == pytest.approx(1.5)
+    assert aimed.score(None, [[300.0, line + 15.0]])["success"]
+    assert not aimed.score(None, [[300.0, line + 25.0]])["success"]
+    with pytest.raises(ValueError, match="line_aim_mm"):
+        Task("manipulation", W, None, 30.0, line, 20.0, line_aim_mm=25.0)
+
+
+def test_line_aim_is_checked_against_the_tolerance():
+    from diffusivegrain.config import validate_section, load_params
+    p = load_params()["policy"]
+    validate_section("policy", p)
+    with pytest.raises(ValueError, match="line_aim_mm"):
+        validate_section("policy", {**p, "line_aim_mm": p["line_tolerance_mm"] + 1.0})

@@ -1,9 +1,11 @@
 """The paper's three tasks (Sec. 5.3, Fig. 5) and the out-of-distribution one: goals, costs, scores.
 
 - manipulation: bring the obstacles below a target line y = ``line_y_mm`` (down-slope of it), near
-  the robot. The target d_o,i of an obstacle is its projection onto the line while it is above it and
-  the obstacle itself once below, so ||o_i - d_o,i|| is its height above the line; the manipulation
-  MAE is the mean of that over obstacles.
+  the robot; an obstacle within ``line_tolerance_mm`` above it counts as below. The planner's target
+  d_o,i of an obstacle is its projection onto y = line + ``line_aim_mm`` (inside that band) while it
+  is above it and the obstacle itself once below, so its cost ends where success is sure and the
+  planner turns to the obstacles and the walking still to do. The manipulation MAE is the mean
+  height of the obstacles above the line itself.
 - locomotion: bring the robot's centre into the target square (centre ``target_xy_mm``, half side
   ``target_half_mm``); the MAE is the robot-to-centre distance.
 - loco_manipulation: both at once; its MAE is the mean of the two parts (both are reported).
@@ -32,6 +34,7 @@ class Task:
     target_half_mm: float = 30.0
     line_y_mm: float | None = None
     line_tolerance_mm: float = 10.0  # an obstacle counts as below the line within this
+    line_aim_mm: float = 0.0  # the planner's obstacle targets lie this far above the line (<= line_tolerance_mm)
     missing_robot_cost: float = 1.0e3  # a prediction without a visible robot (lost, flipped)
     placed: int = 0  # obstacles the trial placed (0: not known)
 
@@ -42,6 +45,9 @@ class Task:
             raise ValueError(f"task {self.kind}: needs target_xy_mm")
         if self.kind != "locomotion" and self.line_y_mm is None:
             raise ValueError(f"task {self.kind}: needs line_y_mm")
+        if not 0.0 <= self.line_aim_mm <= self.line_tolerance_mm:
+            raise ValueError(f"task {self.kind}: line_aim_mm must lie in [0, line_tolerance_mm], "
+                             f"got {self.line_aim_mm} and {self.line_tolerance_mm}")
 
     @property
     def moves_obstacles(self) -> bool:
@@ -65,9 +71,9 @@ class Task:
         if self.kind == "locomotion":
             c = locomotion_cost(robot, obst, mask, self.target_xy_mm, w)
         elif self.kind == "manipulation":
-            c = manipulation_cost(robot, obst, mask, line_targets(obst, self.line_y_mm), w)
+            c = manipulation_cost(robot, obst, mask, line_targets(obst, self.line_y_mm + self.line_aim_mm), w)
         else:
-            c = loco_manipulation_cost(robot, obst, mask, self.target_xy_mm, line_targets(obst, self.line_y_mm), w)
+            c = loco_manipulation_cost(robot, obst, mask, self.target_xy_mm, line_targets(obst, self.line_y_mm + self.line_aim_mm), w)
         return np.where(seen, c, self.missing_robot_cost)
 
     def score(self, robot, obstacles) -> dict:

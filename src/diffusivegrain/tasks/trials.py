@@ -23,7 +23,7 @@ def task_from_labels(labels: dict, weights: CostWeights, line_tolerance_mm: floa
     placed), to re-score it."""
     return Task(labels["task"], weights, tuple(labels["target_xy_mm"]) if labels.get("target_xy_mm") else None,
                 float(labels.get("target_half_mm", 30.0)), labels.get("line_y_mm"), line_tolerance_mm,
-                placed=placed)
+                line_aim_mm=min(float(labels.get("line_aim_mm", 0.0)), line_tolerance_mm), placed=placed)
 
 
 def policy_trials(task: str, n: int, seed: int, slope_deg: float, method: str, p: dict, weights: CostWeights,
@@ -34,12 +34,14 @@ def policy_trials(task: str, n: int, seed: int, slope_deg: float, method: str, p
     rollout recorded with another model is never taken for this one's."""
     half = float(p["target_half_mm"])
     tol = float(p["line_tolerance_mm"])
+    aim = float(p.get("line_aim_mm", 0.0))
     out = []
     for i in range(n):
         setup, target, line = task_layout(task, i, seed, slope_deg, p, obstacle_kind)
         labels = {"task": task, "method": method, "target_xy_mm": None if target is None else [round(v, 3) for v in target],
                   "target_half_mm": half, "line_y_mm": None if line is None else round(line, 3),
+                  "line_aim_mm": aim,
                   "slope_deg": slope_deg, "obstacle_kind": obstacle_kind, "model": model_digest}
         spec = TrialSpec(protocol or task, i, seed, setup, (), labels, stop_on=("flip", "out_of_tank"))
-        out.append(PolicyTrial(spec, Task(task, weights, target, half, line, tol, placed=len(setup.obstacles))))
+        out.append(PolicyTrial(spec, Task(task, weights, target, half, line, tol, aim, placed=len(setup.obstacles))))
     return out
