@@ -277,7 +277,7 @@ policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
   line_ahead_mm: 170.0        # manipulation line: 17 cm up-slope of the robot's start, 11 cm beyond its front hubs
   line_tolerance_mm: 20.0     # an obstacle is below the line when its centre is < 2 cm above it (~its radius)
   line_aim_mm: 10.0           # the planner's obstacle targets: 1 cm above the line, mid-band (README "Policy tasks")
-  max_steps: {manipulation: 20, locomotion: 20, loco_manipulation: 30}
+  max_steps: {manipulation: 15, locomotion: 20, loco_manipulation: 15}
   failure: {stall_steps: 3, stall_mm: 3.0, stall_deg: 3.0, wall_margin_mm: 40.0,
             stall_tasks: [locomotion]}   # a stall ends these tasks' trials only
   geometry:                   # initial conditions (README "Policy tasks"; re-chosen by benchmarks/task_feasibility.py)

@@ -45,6 +45,15 @@ from diffusivegrain.utils.atomic import write_bytes_atomic
 GOALS = {"simulator": (">=", {"table1": 0.8, "table2": 0.6}), "random": ("<=", {"table1": 0.1, "table2": 0.1})}
 
 
+def _numbers_as_floats(v):
+    """Settings with every number a float, so ``75`` from ``--policy`` and ``75.0`` from YAML agree."""
+    if isinstance(v, dict):
+        return {k: _numbers_as_floats(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_numbers_as_floats(x) for x in v]
+    return float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+
+
 def _merge(base: dict, over: dict) -> dict:
     out = dict(base)
     for k, v in over.items():
@@ -83,7 +92,7 @@ def main() -> int:
     shard, shards = (int(v) for v in args.shard.split("/"))
     if not 0 <= shard < shards:
         raise SystemExit(f"--shard {args.shard}: need 0 <= I < N")
-    settings = hashlib.sha256(json.dumps({"policy": p, "planning": pl}, sort_keys=True, default=float)
+    settings = hashlib.sha256(json.dumps(_numbers_as_floats({"policy": p, "planning": pl}), sort_keys=True)
                               .encode()).hexdigest()[:10]
     print(f"rollouts: {Path(args.rollouts) / settings}", flush=True)
     results = []
