@@ -290,7 +290,7 @@ policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
                  path_clearance_mm: 70.0, target_clearance_mm: 80.0}
     loco_manipulation: {target_ahead_mm: [45.0, 70.0], target_side_mm: [0.0, 30.0]}
   references: [random]        # reference rows: random (the floor, random actions) and/or simulator (the upper bound, the
-                              # simulator as world model; 4-6 s per planned step on physics 7, so measured with
+                              # simulator as world model; 4-10 s per planned step on physics 7, so measured with
                               # benchmarks/task_feasibility.py rather than in every repro)
   lockstep: 8                 # trials of a batch stepped together: one world-model call per tree level for all
   filmstrip_panels: 5

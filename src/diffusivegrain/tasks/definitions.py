@@ -70,10 +70,10 @@ class Task:
         w = self.weights
         if self.kind == "locomotion":
             c = locomotion_cost(robot, obst, mask, self.target_xy_mm, w)
-        elif self.kind == "manipulation":
-            c = manipulation_cost(robot, obst, mask, line_targets(obst, self.line_y_mm + self.line_aim_mm), w)
         else:
-            c = loco_manipulation_cost(robot, obst, mask, self.target_xy_mm, line_targets(obst, self.line_y_mm + self.line_aim_mm), w)
+            aims = line_targets(obst, self.line_y_mm + self.line_aim_mm)
+            c = (manipulation_cost(robot, obst, mask, aims, w) if self.kind == "manipulation"
+                 else loco_manipulation_cost(robot, obst, mask, self.target_xy_mm, aims, w))
         return np.where(seen, c, self.missing_robot_cost)
 
     def score(self, robot, obstacles) -> dict:
