@@ -115,8 +115,9 @@ def test_keep_out_is_wide_behind_the_robot_and_narrow_ahead():
 def test_a_half_buried_obstacle_against_the_front_face_is_read():
     """An obstacle the robot stalls against sinks in the sand its legs dig: a 21 mm hemisphere
     showing its top 12 mm, touching the front face. The body's rim strip is one vision pixel and
-    the keep-out may cut part of the cap, so it is still found; with a 5 mm rim, a 450 mm2 minimum
-    area and a 12 mm minimum peak it is not."""
+    the keep-out may cut part of the cap, so it is still found; with a 5 mm rim it is not when
+    slopes are read through a 4.5 mm blur (what remains of the cap shows no steep flank), nor when
+    the minimum peak is raised to 12.5 mm."""
     import dataclasses
 
     from diffusivegrain.vision.poses import VisionConfig
@@ -132,8 +133,8 @@ def test_a_half_buried_obstacle_against_the_front_face_is_read():
     h = np.maximum(h, np.where(r2 < radius**2, cap, 0.0)).astype(np.float32)
     found = detect(h, g).obstacles
     assert len(found) == 1 and math.dist(found[0], (ox, oy)) < 3.0, found
-    strict = dataclasses.replace(VisionConfig(), body_rim_mm=5.0, obstacle_min_area_mm2=450.0, obstacle_peak_mm=12.0)
-    assert detect(h, g, strict).obstacles == []
+    for strict in (dict(body_rim_mm=5.0, flank_blur_mm=4.5), dict(body_rim_mm=5.0, obstacle_peak_mm=12.5)):
+        assert detect(h, g, dataclasses.replace(VisionConfig(), **strict)).obstacles == [], strict
 
 
 def test_a_low_sand_ridge_is_not_a_rock_but_a_low_round_cap_is():
@@ -220,3 +221,21 @@ def test_sand_joined_to_the_chassis_at_a_wall_does_not_move_the_robot():
         x, y, p = detect(h, g, config).robot
         err_mm, err_deg = math.hypot(x - x0, y - y0), abs(math.degrees(wrap_angle(p - phi)))
         assert (err_mm < 3.0 and err_deg < 2.0) == ok, (config.chassis_joined_frac, err_mm, err_deg)
+
+
+def test_a_flat_rock_is_read_by_its_rim():
+    """An irregular rock may stand only 0.55-0.95 of its radius tall: a 21 mm half-ellipsoid 12 mm
+    tall on flat sand. Its rim is steep only over a few millimetres, which the flank test sees
+    through the 2.25 mm blur and not through 4.5 mm."""
+    import dataclasses
+
+    from diffusivegrain.vision.poses import VisionConfig
+
+    g = TankGrid(200)
+    X, Y = g.xy_mm()
+    radius, tall = 21.0, 12.0
+    r2 = (X - 300.0) ** 2 + (Y - 380.0) ** 2
+    h = np.where(r2 < radius**2, tall * np.sqrt(np.clip(1.0 - r2 / radius**2, 0.0, None)), 0.0).astype(np.float32)
+    found = detect(h, g).obstacles
+    assert len(found) == 1 and math.dist(found[0], (300.0, 380.0)) < 3.0, found
+    assert detect(h, g, dataclasses.replace(VisionConfig(), flank_blur_mm=4.5)).obstacles == []

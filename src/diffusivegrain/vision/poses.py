@@ -67,6 +67,9 @@ class VisionConfig:
     flank_slope: float = 0.9  # tan 42 deg: steeper than sand can rest
     flank_fraction: float = 0.05
     flank_p90_slope: float = 0.7  # tan 35 deg: a segment's steepest tenth must exceed sand at rest
+    # slopes are read after a Gaussian blur this wide: a quarter of a flat rock's radius, so the
+    # steep rim of a rock 0.55 x as tall as wide survives (at 4.5 mm most such rocks failed)
+    flank_blur_mm: float = 2.25
     body_rim_mm: float = 3.0  # one vision pixel: the bilinear remap blends a body's edge with the sand over one
     border_mm: float = 30.0  # strip along the walls hidden by the rim's parallax
 
@@ -313,7 +316,7 @@ def _obstacles(rel: np.ndarray, body_mask: np.ndarray, grid: TankGrid, cfg: Visi
         return []
     n, lab, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=8)
     # Sand never rests steeper than its angle of maximum stability; obstacle flanks do.
-    sm = cv2.GaussianBlur(rel.astype(np.float32), (0, 0), 1.5)
+    sm = cv2.GaussianBlur(rel.astype(np.float32), (0, 0), cfg.flank_blur_mm / mmpx)
     gx = cv2.Sobel(sm, cv2.CV_32F, 1, 0, ksize=3) / (8 * mmpx)
     gy = cv2.Sobel(sm, cv2.CV_32F, 0, 1, ksize=3) / (8 * mmpx)
     grad = np.hypot(gx, gy)
