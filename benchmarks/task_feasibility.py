@@ -14,8 +14,9 @@ scored from their images as the stage scores them, and the success rates are pri
 ``--policy`` (JSON) is merged over ``params: policy`` and checked by the params schema, so a new
 geometry can be tried without editing the params files. Rollouts are raw trials under
 ``--rollouts/<settings>/<row>``, ``<settings>`` a digest of the merged ``policy`` and ``planning``
-params: a trial's id covers its setup, not its step limits or search, so a trial is reused only
-when it was recorded under the same settings. Goals (README "Policy tasks"):
+params, the simulator's physics version and the pose reader's settings: a trial's id covers its
+setup, not its step limits, search or image reading, so a trial is reused only when it was
+recorded under the same settings. Goals (README "Policy tasks"):
 upper bound >= 80 % per Table 1 task and >= 60 % per Table 2 slope, floor <= 10 %.
 
 Set OMP_NUM_THREADS=1 on a shared machine.
@@ -23,6 +24,7 @@ Set OMP_NUM_THREADS=1 on a shared machine.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
 import statistics
@@ -41,6 +43,7 @@ from diffusivegrain.tasks.tables import summarise
 from diffusivegrain.tasks.trials import policy_trials
 from diffusivegrain.sim.rig import PHYSICS_VERSION
 from diffusivegrain.utils.atomic import write_bytes_atomic
+from diffusivegrain.vision.poses import VisionConfig
 
 GOALS = {"simulator": (">=", {"table1": 0.8, "table2": 0.6}), "random": ("<=", {"table1": 0.1, "table2": 0.1})}
 
@@ -92,7 +95,10 @@ def main() -> int:
     shard, shards = (int(v) for v in args.shard.split("/"))
     if not 0 <= shard < shards:
         raise SystemExit(f"--shard {args.shard}: need 0 <= I < N")
-    settings = hashlib.sha256(json.dumps(_numbers_as_floats({"policy": p, "planning": pl}), sort_keys=True)
+    # the physics and the pose reader decide a rollout as much as the settings do
+    recorded_under = {"policy": p, "planning": pl, "physics": PHYSICS_VERSION,
+                      "vision": dataclasses.asdict(VisionConfig())}
+    settings = hashlib.sha256(json.dumps(_numbers_as_floats(recorded_under), sort_keys=True, default=str)
                               .encode()).hexdigest()[:10]
     print(f"rollouts: {Path(args.rollouts) / settings}", flush=True)
     results = []
