@@ -603,6 +603,7 @@ class PolicyParams(Section):
     failure: FailureParams = None
     geometry: PolicyGeometry = None
     references: list[Literal["simulator", "random"]] = None
+    agreement_steps: list[NonNegInt] = None  # steps where the upper bound also plans on the methods' states
     lockstep: PosInt = None           # trials of a batch stepped together, one world-model call per tree level
     filmstrip_panels: PosInt = None
 

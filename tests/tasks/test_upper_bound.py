@@ -73,6 +73,22 @@ def test_upper_bound_on_a_method_trial_records_agreement_and_stop_reason(tmp_pat
     assert rec["agrees_with_upper_bound"] == [s["plan"]["action"] == s["plan"]["reference"]["action"] for s in steps]
 
 
+def test_upper_bound_plans_only_at_the_agreement_steps(tmp_path):
+    """With reference steps given, the upper bound plans on the method's state at those steps
+    only, and agreement is scored over them."""
+    [pt] = policy_trials("locomotion", 1, 0, 20.0, "DiffusiveGRAIN", P, W)
+    pl = {"horizon": 1, "mode": "exhaustive"}
+    limits = Limits(max_steps=3)
+    with SimRig(SimConfig()) as rig:
+        [path] = run_rollouts(rig, [pt], planner_factory("DiffusiveGRAIN", KinematicModel(), pl),
+                              lambda kind: limits, tmp_path, progress=False,
+                              make_reference=planner_factory("simulator", None, pl), reference_steps=(0, 2))
+    steps = RawTrial(path).steps
+    assert len(steps) == 3 and ["reference" in s["plan"] for s in steps] == [True, False, True]
+    rec = score_rollout(path, W, limits, 20.0)
+    assert len(rec["agrees_with_upper_bound"]) == 2 and len(rec["upper_bound_actions"]) == 2
+
+
 def test_stop_reason_order():
     lim = Limits(max_steps=2)
     two = [{"events": []}, {"events": []}]

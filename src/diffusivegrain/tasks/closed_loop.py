@@ -193,6 +193,7 @@ class PlannerSource:
     on_step: Callable[[StepInfo], None] | None = None
     guard: Callable[[int, SystemState], str | None] | None = None  # a stop reason before this step (deploy safety)
     reference: object | None = None  # a second planner on the same state (the upper bound): its first action is recorded
+    reference_steps: tuple[int, ...] | None = None  # the steps it plans at (None: every step)
     robots: list = field(default_factory=list)
     actions: list = field(default_factory=list)  # executed, one per step
     stop_reason: str | None = None
@@ -217,7 +218,7 @@ class PlannerSource:
             return None
         self.actions.append(plan.action)
         note = {**plan.summary(), "observed": state_record(state), "observed_cost": round(cost, 6)}
-        if self.reference is not None:
+        if self.reference is not None and (self.reference_steps is None or step in self.reference_steps):
             ref = self.reference.plan(state)
             note["reference"] = {"action": ref.action, "seconds": round(ref.seconds, 4)}
         return ActionCommand(plan.action), note

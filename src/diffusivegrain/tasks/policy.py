@@ -8,7 +8,8 @@ Two reference rows (``policy.references``), never methods:
 - ``simulator``, the upper bound: the same planner, costs and limits as DiffusiveGRAIN over the
   simulator itself as world model (``worldmodels.simulator``), which predicts every step exactly.
   On DiffusiveGRAIN's and GRAIN's trials it also plans on each observed state, and its first action
-  is recorded beside theirs (first-action agreement).
+  is recorded beside theirs (first-action agreement). Without its row, ``policy.agreement_steps``
+  names the steps at which it still does so (at 4-10 s per plan, every step would cost hours).
 - ``random``, the floor: actions uniform over the six, seeded per trial, the same limits.
 """
 from __future__ import annotations
@@ -129,13 +130,15 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
     records: dict[str, list[dict]] = {}
     paths: dict[str, list[Path]] = {}
     refs = tuple(p.get("references", REFERENCES))
-    upper = planner_factory("simulator", None, pl) if "simulator" in refs else None
+    agreement_steps = None if "simulator" in refs else tuple(p.get("agreement_steps") or ())
+    upper = planner_factory("simulator", None, pl) if agreement_steps is None or agreement_steps else None
     for batch in policy_batches(p, weights, digests):
         model = models.get(batch.method)
         grid = model.input_spec.grid if getattr(model, "uses_images", False) else None
         paths[batch.name] = run_rollouts(rig, batch.trials, planner_factory(batch.method, model, pl), limits,
                                          raw_root, grid, progress, desc=batch.name,
                                          make_reference=upper if batch.method in METHODS else None,
+                                         reference_steps=agreement_steps,
                                          lockstep=int(p.get("lockstep", 1)), lockstep_model=model,
                                          batch_size=int(pl.get("batch_size", 256)))
         records[batch.name] = [score_rollout(q, weights, limits(pt.task.kind), float(p["line_tolerance_mm"]))

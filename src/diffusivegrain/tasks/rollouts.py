@@ -37,11 +37,11 @@ def _recorded(raw_root: Path, pt: PolicyTrial, tid: str) -> Path | None:
 def run_rollouts(rig: Rig, trials: list[PolicyTrial], make_planner: Callable, limits_for: Callable[[str], Limits],
                  raw_root: str | Path, model_grid: TankGrid | None = None, progress: bool = True,
                  desc: str = "rollouts", make_reference: Callable | None = None,
-                 lockstep: int = 1, lockstep_model: WorldModel | None = None, batch_size: int = 256) -> list[Path]:
+                 reference_steps: tuple[int, ...] | None = None, lockstep: int = 1, lockstep_model: WorldModel | None = None, batch_size: int = 256) -> list[Path]:
     """Each trial: reset, then observe -> plan -> act until the trial ends; a trial already
     recorded (same spec, rig and model, so the same id) is kept. ``make_reference`` (same
     signature as ``make_planner``): a planner whose first action on each state is recorded beside
-    the plan. ``lockstep_model``: the model the lockstep group batches (needed for ``lockstep`` > 1).
+    the plan, at ``reference_steps`` only when given. ``lockstep_model``: the model the lockstep group batches (needed for ``lockstep`` > 1).
     Returns the trial folders, in the order of ``trials``."""
     from tqdm import tqdm
 
@@ -66,7 +66,8 @@ def run_rollouts(rig: Rig, trials: list[PolicyTrial], make_planner: Callable, li
 
         ref = make_reference(pt.task, pt.spec, trial_rig, None) if make_reference is not None else None
         source = PlannerSource(pt.task, make_planner(pt.task, pt.spec, trial_rig, model), Observer(model_grid),
-                               limits_for(pt.task.kind), on_step=show, reference=ref)
+                               limits_for(pt.task.kind), on_step=show, reference=ref,
+                               reference_steps=reference_steps)
         path = capture_trial(trial_rig, pt.spec, raw_root, tid, source)
         with lock:
             out[k] = path

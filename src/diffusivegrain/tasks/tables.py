@@ -165,8 +165,9 @@ def write_stop_summary(records: dict[str, list[dict]], out: Path, stage=None) ->
     lines = ["# Why each trial ended; first-action agreement with the upper bound", "", f"**{BANNER}**", "",
              "- a stop reason per trial, in the closed loop's order: a failure read from the images (flip, stall, "
              "out_of_tank), success, the step limit, else the planner stopped (no_improvement: GRAIN's greedy policy)",
-             "- agreement: at every step of a DiffusiveGRAIN or GRAIN trial the upper bound planned on the same "
-             "observed state; the share of steps where both chose the same first action (low agreement with a "
+             "- agreement: at the steps of a DiffusiveGRAIN or GRAIN trial named by `policy.agreement_steps` (every "
+             "step when the upper bound has a row of its own) the upper bound planned on the same observed state; "
+             "the share of those steps where both chose the same first action, of how many (low agreement with a "
              "successful upper bound puts a failure on the model, a failing upper bound on the task)", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name, recs in records.items():
