@@ -30,7 +30,9 @@ def test_policy_stage_writes_tables_beside_the_paper(tmp_path, monkeypatch):
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(raw))
     monkeypatch.chdir(tmp_path)
     params = load_params("params.yaml")
-    params["policy"]["references"] = ["random"]  # the simulator upper bound: tests/tasks/test_upper_bound.py
+    params["policy"]["references"] = ["random"]  # the simulator upper bound's row: tests/tasks/test_upper_bound.py
+    params["policy"]["agreement_steps"] = [0]  # ...but it plans on the methods' first states
+    params["planning"]["horizon"] = 1  # one level of search keeps those plans cheap
     models = {"GRAIN": KinematicModel(pull_mm=120.0), "DiffusiveGRAIN": KinematicModel(pull_mm=120.0)}
     logged = []
     with SimRig(SimConfig()) as rig:
@@ -51,7 +53,9 @@ def test_policy_stage_writes_tables_beside_the_paper(tmp_path, monkeypatch):
     assert sum(len(v) for v in trials.values()) == 12
     recs = [r for v in trials.values() for r in v]
     assert all(r["stop_reason"] in STOP_REASONS for r in recs)
-    assert all(r["agreement"] is None for r in recs)  # no upper bound planned beside them here
+    methods = [r for r in recs if r["method"] != "random"]
+    assert all(len(r["agrees_with_upper_bound"]) == 1 for r in methods) and len(methods) == 8
+    assert all(r["agreement"] is None for r in recs if r["method"] == "random")
     stops = (rep / "policy_stops.md").read_text()
     assert "SIMULATED" in stops and "| table1 | manipulation | 20 | floor (random actions) | 1 |" in stops
     metrics = json.loads((rep / "policy_metrics.json").read_text())
