@@ -293,8 +293,9 @@ policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
                               # simulator as world model; 4-10 s per planned step on physics 7, so measured with
                               # benchmarks/task_feasibility.py rather than in every repro)
   agreement_steps: [0, 5]     # without the upper bound's row, it still plans on DiffusiveGRAIN's and GRAIN's observed
-                              # states at these steps, for first-action agreement (policy_stops.md; about 40 s per
-                              # trial). With `simulator` in references it plans at every step
+                              # states at these steps, for first-action agreement (policy_stops.md; one plan of
+                              # 4-10 s per listed step of each method trial). With `simulator` in references it
+                              # plans at every step
   lockstep: 8                 # trials of a batch stepped together: one world-model call per tree level for all
   filmstrip_panels: 5
 
