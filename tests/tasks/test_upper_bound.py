@@ -1,3 +1,4 @@
+from pathlib import Path
 """The upper bound (the simulator as world model), the random floor and lockstep trials."""
 import threading
 
@@ -57,14 +58,20 @@ def test_random_floor_is_seeded_uniform_and_never_stops():
     assert len(counts) == 6 and min(counts.values()) > 60  # each action about 100 of 600
 
 
-def test_upper_bound_on_a_method_trial_records_agreement_and_stop_reason(tmp_path):
+def _method_trial_with_upper_bound(tmp_path, limits: Limits, **reference) -> Path:
+    """One locomotion trial of a method (kinematic model) with the upper bound planning beside it."""
     [pt] = policy_trials("locomotion", 1, 0, 20.0, "DiffusiveGRAIN", P, W)
     pl = {"horizon": 1, "mode": "exhaustive"}
-    limits = Limits(max_steps=2)
     with SimRig(SimConfig()) as rig:
         [path] = run_rollouts(rig, [pt], planner_factory("DiffusiveGRAIN", KinematicModel(), pl),
                               lambda kind: limits, tmp_path, progress=False,
-                              make_reference=planner_factory("simulator", None, pl))
+                              make_reference=planner_factory("simulator", None, pl), **reference)
+    return path
+
+
+def test_upper_bound_on_a_method_trial_records_agreement_and_stop_reason(tmp_path):
+    limits = Limits(max_steps=2)
+    path = _method_trial_with_upper_bound(tmp_path, limits)
     steps = RawTrial(path).steps
     assert len(steps) == 2 and all(s["plan"]["reference"]["action"] in ("AF", "FP", "LP", "RP", "LFE", "RFE")
                                    for s in steps)
@@ -76,13 +83,8 @@ def test_upper_bound_on_a_method_trial_records_agreement_and_stop_reason(tmp_pat
 def test_upper_bound_plans_only_at_the_agreement_steps(tmp_path):
     """With reference steps given, the upper bound plans on the method's state at those steps
     only, and agreement is scored over them."""
-    [pt] = policy_trials("locomotion", 1, 0, 20.0, "DiffusiveGRAIN", P, W)
-    pl = {"horizon": 1, "mode": "exhaustive"}
     limits = Limits(max_steps=3)
-    with SimRig(SimConfig()) as rig:
-        [path] = run_rollouts(rig, [pt], planner_factory("DiffusiveGRAIN", KinematicModel(), pl),
-                              lambda kind: limits, tmp_path, progress=False,
-                              make_reference=planner_factory("simulator", None, pl), reference_steps=(0, 2))
+    path = _method_trial_with_upper_bound(tmp_path, limits, reference_steps=(0, 2))
     steps = RawTrial(path).steps
     assert len(steps) == 3 and ["reference" in s["plan"] for s in steps] == [True, False, True]
     rec = score_rollout(path, W, limits, 20.0)
