@@ -1,6 +1,6 @@
-from pathlib import Path
 """The upper bound (the simulator as world model), the random floor and lockstep trials."""
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
