@@ -519,6 +519,11 @@ stages:
     - reports/${size}/fig_augmentation.png
     - models/${size}/env
     - models/${size}/robot
+    - reports/${size}/train_env_metrics.json
+    - reports/${size}/train_robot_metrics.json
+    - reports/${size}/train_e2e_metrics.json
+    - reports/${size}/train_grain_metrics.json
+    - reports/${size}/train_pose_diffusion_metrics.json
     - reports/${size}/table3.md
     - reports/${size}/table3.csv
     - reports/${size}/fig10_error_vs_gap.png

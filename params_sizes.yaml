@@ -23,15 +23,16 @@ sizes:
     augment: {}
     convert: {resolution: 96}
     train_env:       # chosen on f_e's validation split (docs/fe_tuning.md): x0 prediction + MSE, companded
-                     # changes, cosine LR + weight EMA (as before), now learnt in a 48 px window on the
-                     # action (the legs' pits and the obstacles they move lie inside it), with twice the
-                     # channels and one level less; scored with the world models' DDPM-20 sampler
+                     # changes, cosine LR + weight EMA, learnt in a 48 px window on the action (the legs'
+                     # pits and the obstacles they move lie inside it), 16 channels, four levels, 60 epochs
+                     # (20: 0.59x no change on moved obstacles, 40: 0.43x, 60: 0.37x); scored with the
+                     # world models' DDPM-20 sampler
       normalizer: {delta_compand_mm: 10.0}
       window_px: 48
       unet: {base_channels: 16, channel_mults: [1, 2, 4, 8], num_res_blocks: 1}
       diffusion: {prediction_type: sample, loss: mse}
-      train: {epochs: 20, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
-      eval: {every: 10, n_samples: null, sampler: ddpm, num_inference_steps: 20}
+      train: {epochs: 60, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
+      eval: {every: 20, n_samples: null, sampler: ddpm, num_inference_steps: 20}
     train_robot:     # chosen by measurement (benchmarks/train_variant.py): companded changes, cosine LR +
                      # weight EMA, 30 epochs x 68 batches of 4 (42 robot trials). In a 50-epoch run the
                      # validation position error was 0.152 cm at epoch 30 and 0.150 at 50 (no change 0.665)
@@ -49,7 +50,9 @@ sizes:
     train_grain:     # scaled down for the CPU: 36 patches of 16 px at 96 px
       vit: {dim: 128, depth: 4, heads: 4}
       train: {epochs: 40, batch_size: 16, lr: 5.0e-4, ema_decay: 0.99}
-    train_pose_diffusion: {}
+    train_pose_diffusion:   # 50 epochs, chosen on each network's validation split (docs/baseline_tuning.md):
+                            # at 200 both overfit (moved obstacles 1.96 cm against 1.74 at 50; robot 0.47 / 0.45)
+      train: {epochs: 50}
     evaluate_dataset: {}
     worldmodel: {}
     planning: {}

@@ -446,6 +446,7 @@ class TrainGrainParams(Section):
     robot: DataParams = None
     obstacles: DataParams = None
     vit: ViTParams = None
+    loss: Literal["mse", "l1"] = None
     train: TrainParams = None
 
 

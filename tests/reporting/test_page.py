@@ -136,3 +136,26 @@ def test_stage_wall_times_are_on_the_page_not_in_the_summary(ws, params):
     assert "| **total** | 940 | 15.7 |" in text
     assert not any("capture" in k or "seconds" in k for k in s)
     assert "Stage wall times" not in page.render(params, Path("reports/x"), Path("raw"), "abc")
+
+
+def test_training_validation_table_reads_each_methods_own_split(ws, params):
+    reports = ws / "reports" / "x"
+    reports.mkdir(parents=True)
+    (reports / "train_env_metrics.json").write_text(json.dumps({
+        "val_obstacle_err_cm": 0.4, "val_obstacle_err_cm_nochange": 0.9, "val_obstacle_err_moving_cm": 1.2,
+        "val_obstacle_err_moving_cm_nochange": 3.0, "val_obstacle_lost": 0.035, "val_obstacle_spurious": 0.0}))
+    (reports / "train_robot_metrics.json").write_text(json.dumps({"val_robot_pos_err_cm": 0.15,
+                                                                  "val_robot_pos_err_cm_nochange": 0.68}))
+    (reports / "train_grain_metrics.json").write_text(json.dumps({
+        "robot": {"val_err_cm": 0.9, "val_err_cm_nochange": 0.67},
+        "obstacles": {"val_err_cm": 1.1, "val_err_cm_nochange": 0.9, "val_err_moving_cm": 2.0,
+                      "val_err_moving_cm_nochange": 2.5}}))
+    page.write_report(params, reports, ws / "raw", "abc123")
+    text = (reports / "README.md").read_text().split("### Training validation")[1].split("\n## ")[0]
+    assert "| DiffusiveGRAIN (f_e, f_r) | 0.40 (0.90) | 1.20 (3.00) | 0.40x | 0.15 (0.68) | 3.5 % | 0.0 % |" in text
+    assert "| GRAIN | 1.10 (0.90) | 2.00 (2.50) | 0.80x | 0.90 (0.67) | - | - |" in text
+    assert "| E2E-Diffusion |" not in text and "| Pose-Diffusion |" not in text  # not trained: no row
+    # each training stage's metrics file is a dependency of the report
+    stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+    for f in {f for _, files in page.TRAINING_VALIDATION for f in files if f}:
+        assert f"reports/${{size}}/{f}" in stages["report"]["deps"], f

@@ -31,6 +31,12 @@ def test_pose_output_methods_train_save_load_predict(processed, tmp_path, monkey
     metrics = stage_main(stage, p, track=False)
     assert (tmp_path / "reports" / "smoke" / f"{stage}_metrics.json").is_file()
     assert set(metrics) == {"robot", "obstacles"} and all("val_err_cm" in m for m in metrics.values())
+    for m in metrics.values():  # the moved subset: the observations whose no-change error exceeds 5 mm
+        assert 0 <= m["val_n_moving"] <= m["val_n"]
+        if m["val_n_moving"]:
+            assert m["val_err_moving_cm_nochange"] > 0.5 and m["val_err_moving_cm_nochange"] >= m["val_err_cm_nochange"]
+        else:
+            assert np.isnan(m["val_err_moving_cm"])
     path = Path(p[stage]["out_dir"]) / f"{method}.pt"
     d = read_world_model_file(path)
     assert d["method"] == method and set(d["parts"]) == {"robot", "obstacles"}

@@ -36,17 +36,20 @@ def paper_vit() -> ViTConfig:
 class GRAINConfig:
     head: str = "robot"  # robot | obstacles
     vit: ViTConfig = field(default_factory=paper_vit)
+    loss: str = "mse"  # mse | l1, on the scaled change
 
     def __post_init__(self) -> None:
         if isinstance(self.vit, dict):
             self.vit = ViTConfig.from_dict({"in_channels": 4, **self.vit})
         if self.head not in ("robot", "obstacles"):
             raise ValueError(f"GRAINConfig.head must be 'robot' or 'obstacles', got {self.head!r}")
+        if self.loss not in ("mse", "l1"):
+            raise ValueError(f"GRAINConfig.loss must be 'mse' or 'l1', got {self.loss!r}")
         if self.vit.in_channels != 4:
             raise ValueError("GRAINConfig.vit: GRAIN takes the depth image and the action image (in_channels=4)")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"head": self.head, "vit": self.vit.to_dict()}
+        return {"head": self.head, "vit": self.vit.to_dict(), "loss": self.loss}
 
 
 class GRAINPredictor(Predictor):
@@ -77,11 +80,14 @@ class GRAINPredictor(Predictor):
         toks = self.vit(x, self.query(q) + self.slot)
         return self.out(toks[:, 1:1 + MAX_OBSTACLES])
 
+    def _penalty(self, err: torch.Tensor) -> torch.Tensor:
+        return err.abs() if self.cfg.loss == "l1" else err ** 2
+
     def compute_loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         if self.cfg.head == "robot":
             pred = self.head_forward(batch["state"], batch["action"])
             m = batch["robot_valid"].to(pred.dtype)[:, None]
-            return ((pred - batch["robot_target"]) ** 2 * m).sum() / (m.sum() * 3).clamp(min=1)
+            return (self._penalty(pred - batch["robot_target"]) * m).sum() / (m.sum() * 3).clamp(min=1)
         pred = self.head_forward(batch["state"], batch["action"], batch["obstacles"], batch["obstacle_present"])
         m = batch["obstacle_valid"].to(pred.dtype)[..., None]
-        return ((pred - batch["obstacle_target"]) ** 2 * m).sum() / (m.sum() * 2).clamp(min=1)
+        return (self._penalty(pred - batch["obstacle_target"]) * m).sum() / (m.sum() * 2).clamp(min=1)

@@ -266,6 +266,67 @@ def status(reports: Path) -> list[tuple[Output, bool]]:
     return [(o, bool(produced(o, reports))) for o in OUTPUTS]
 
 
+# (row, file in reports/<size>/, obstacle part or None, robot part or None): each model's final
+# metrics on its own training data's validation split, written by its training stage
+TRAINING_VALIDATION = [
+    ("DiffusiveGRAIN (f_e, f_r)", ("train_env_metrics.json", "train_robot_metrics.json")),
+    ("E2E-Diffusion", ("train_e2e_metrics.json", None)),
+    ("GRAIN", ("train_grain_metrics.json", "train_grain_metrics.json")),
+    ("Pose-Diffusion", ("train_pose_diffusion_metrics.json", "train_pose_diffusion_metrics.json")),
+]
+
+
+def _obstacle_cells(m: dict) -> tuple[Any, Any, Any, Any]:
+    """(all, moved, no change all, no change moved) from an image model's or a pose model's metrics."""
+    if "obstacles" in m:  # pose-output baselines: {robot: {...}, obstacles: {...}}
+        o = m["obstacles"]
+        return (o.get("val_err_cm"), o.get("val_err_moving_cm"), o.get("val_err_cm_nochange"),
+                o.get("val_err_moving_cm_nochange"))
+    return (m.get("val_obstacle_err_cm"), m.get("val_obstacle_err_moving_cm"), m.get("val_obstacle_err_cm_nochange"),
+            m.get("val_obstacle_err_moving_cm_nochange"))
+
+
+def _robot_cells(m: dict) -> tuple[Any, Any]:
+    if "robot" in m:
+        return m["robot"].get("val_err_cm"), m["robot"].get("val_err_cm_nochange")
+    return m.get("val_robot_pos_err_cm"), m.get("val_robot_pos_err_cm_nochange")
+
+
+def _pair(ours: Any, base: Any) -> str:
+    ok = _finite(ours) is not None
+    return f"{ours:.2f} ({base:.2f})" if ok and _finite(base) is not None else (f"{ours:.2f}" if ok else "-")
+
+
+def training_validation_table(reports: Path) -> list[str]:
+    """Every method's networks on their own training data's validation split (the split each was
+    tuned on), beside no change on the same observations."""
+    rows = []
+    for name, (obst_file, robot_file) in TRAINING_VALIDATION:
+        def load(f):
+            path = reports / f if f else None
+            return json.loads(path.read_text()) if path and path.is_file() else None
+        om, rm = load(obst_file), load(robot_file)
+        if om is None and rm is None:
+            continue
+        a, mv, a0, mv0 = _obstacle_cells(om) if om else (None,) * 4
+        r, r0 = _robot_cells(rm) if rm else (None, None)
+        lost = om.get("val_obstacle_lost") if om and "obstacles" not in om else None
+        spur = om.get("val_obstacle_spurious") if om and "obstacles" not in om else None
+        ratio = mv / mv0 if _finite(mv) is not None and _finite(mv0) else None
+        rows.append([name, _pair(a, a0), _pair(mv, mv0), "-" if ratio is None else f"{ratio:.2f}x", _pair(r, r0),
+                     "-" if _finite(lost) is None else f"{100 * lost:.1f} %",
+                     "-" if _finite(spur) is None else f"{100 * spur:.1f} %"])
+    if not rows:
+        return []
+    return ["### Training validation: each method on its own validation split", "",
+            "Each network's final figures on the validation split of the data it was trained on (manipulator "
+            "trials for the obstacle models, E2E-Diffusion on manipulator and robot trials together, robot trials "
+            "for the robot models), where its settings were chosen; cm, model (no change on the same "
+            "observations). Lost / spurious: obstacles missing from, or added to, a predicted image.", "",
+            _md_table(["method", "obstacles", "moved > 5 mm", "moved / no change", "robot position", "lost",
+                       "spurious"], rows), ""]
+
+
 def stage_times_table(times: list[tuple[str, float]]) -> list[str]:
     """The wall time of each stage this pipeline run ran (run-specific: on this page, never in
     hashed outputs)."""
@@ -292,6 +353,7 @@ def render(params: dict, reports: Path, raw_dir: Path, git_sha: str,
                                            for o, ok in status(reports)]), ""]
     head += stage_times_table(stage_times or [])
     body = ["## Tables", ""] + [_section(o, reports) + "\n" for o in OUTPUTS if o.kind == "table"]
+    body += training_validation_table(reports)
     for n, kind, what in ((4, "env", "f_e, conditional DDPM U-Net"), (5, "robot", "f_r, U-Net")):
         body += [f"### Table {n}: {what} hyperparameters (params used at size `{params['size']}`)", "",
                  _md_table(["hyperparameter", "paper", f"used ({params['size']})"],

@@ -5,12 +5,13 @@ Params section (``train_grain`` / ``train_pose_diffusion``)::
     out_dir: models/${size}/grain    # <part>/model.pt, <part>/checkpoints/<run key>/, <method>.pt
     robot: {data: processed/${size}/robot_augmented.h5}
     obstacles: {data: processed/${size}/manipulator.h5}
-    vit: {...}  (GRAIN)  |  mlp: {...}, diffusion: {...}  (Pose-Diffusion)
+    vit: {...}, loss: mse | l1  (GRAIN)  |  mlp: {...}, diffusion: {...}  (Pose-Diffusion)
     train: {...}                     # TrainConfig fields
     eval: {sampler, num_inference_steps, seed}   (Pose-Diffusion)
 
 Validation metrics per part (cm, on the part's own validation split, labels from the images):
-the model's error and the no-change error of the same observations.
+the model's error and the no-change error of the same observations, over all of them and over those
+that moved more than ``MOVED_MM`` (f_e's moved-obstacle figure, on the same split).
 """
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ import torch
 from ..predictors.grain import GRAINPredictor
 from ..predictors.model_file import build_predictor, files_hash
 from ..predictors.normalizer import Normalizer
-from ..predictors.poses import MOVE_SCALE_MM
+from ..predictors.poses import MOVE_SCALE_MM, MOVED_MM
 from ..utils.atomic import atomic_path, write_json_atomic
 from ..utils.repo import reports_dir
 from ..worldmodels.spec import InputSpec
@@ -40,7 +41,8 @@ METHODS = {"train_grain": ("grain", "grain"), "train_pose_diffusion": ("pose_dif
 
 def part_config(stage: str, section: dict, part: str, spec: InputSpec) -> dict[str, Any]:
     if stage == "train_grain":
-        return {"head": part, "vit": {**dict(section["vit"]), "image_size": spec.resolution[0]}}
+        return {"head": part, "vit": {**dict(section["vit"]), "image_size": spec.resolution[0]},
+                "loss": section.get("loss", "mse")}
     return {"target": part, "mlp": dict(section.get("mlp", {})), "diffusion": dict(section.get("diffusion", {}))}
 
 
@@ -68,9 +70,15 @@ def part_errors(model, ds: PoseDataset, part: str, ev: dict, batch_size: int = 6
             z = b["obstacle_target"].norm(dim=-1)[m] * MOVE_SCALE_MM
         err += e.tolist()
         base += z.tolist()
-    nan = float("nan")
-    return {"val_err_cm": float(np.mean(err)) / 10 if err else nan,
-            "val_err_cm_nochange": float(np.mean(base)) / 10 if base else nan, "val_n": float(len(err))}
+    err, base = np.asarray(err), np.asarray(base)
+    moved = base > MOVED_MM
+
+    def cm(x: np.ndarray) -> float:
+        return float(np.mean(x)) / 10 if len(x) else float("nan")
+
+    return {"val_err_cm": cm(err), "val_err_cm_nochange": cm(base), "val_n": float(len(err)),
+            "val_err_moving_cm": cm(err[moved]), "val_err_moving_cm_nochange": cm(base[moved]),
+            "val_n_moving": float(moved.sum())}
 
 
 def train_part(stage: str, section: dict, part: str, size: str, track: bool) -> tuple[Any, str, InputSpec, dict]:
