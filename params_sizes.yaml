@@ -40,16 +40,22 @@ sizes:
       unet: {base_channels: 8}
       train: {epochs: 30, batch_size: 4, lr: 1.0e-3, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.99}
       eval: {every: 10, n_samples: null}
-    train_e2e:       # f_e's default recipe and epochs, on both datasets (each epoch 1.5x f_e's samples;
-                     # a 30-epoch run gave 2.53 cm on moved obstacles at epoch 20 and 2.43 at 30)
+    train_e2e:       # f_e's recipe on both datasets (each epoch 1.5x f_e's samples), chosen on its own
+                     # validation split (docs/baseline_tuning.md): the 48 px window, 16 channels and 60
+                     # epochs gave 1.45 cm on moved obstacles by epoch 30, against 2.76 for the whole-image,
+                     # 8-channel, 20-epoch recipe before
       normalizer: {delta_compand_mm: 10.0}
-      unet: {base_channels: 8, num_res_blocks: 1}
+      window_px: 48
+      unet: {base_channels: 16, channel_mults: [1, 2, 4, 8], num_res_blocks: 1}
       diffusion: {prediction_type: sample, loss: mse}
-      train: {epochs: 20, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
-      eval: {every: 10, n_samples: null}
-    train_grain:     # scaled down for the CPU: 36 patches of 16 px at 96 px
+      train: {epochs: 60, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
+      eval: {every: 30, n_samples: null, sampler: ddpm, num_inference_steps: 20}
+    train_grain:     # scaled down for the CPU: 36 patches of 16 px at 96 px; epochs chosen per network on its
+                     # validation split (docs/baseline_tuning.md): obstacles 40, robot 200 (0.78 cm against
+                     # 0.97 at 40)
       vit: {dim: 128, depth: 4, heads: 4}
       train: {epochs: 40, batch_size: 16, lr: 5.0e-4, ema_decay: 0.99}
+      robot: {train: {epochs: 200}}
     train_pose_diffusion:   # 50 epochs, chosen on each network's validation split (docs/baseline_tuning.md):
                             # at 200 both overfit (moved obstacles 1.96 cm against 1.74 at 50; robot 0.47 / 0.45)
       train: {epochs: 50}

@@ -432,6 +432,11 @@ class DataParams(Section):
     data: str = None
 
 
+class PartParams(DataParams):
+    """One network of a two-part baseline: its data, and training settings merged over the section's."""
+    train: TrainParams = None
+
+
 class ViTParams(Section):
     patch: PosInt = None
     dim: PosInt = None
@@ -443,8 +448,8 @@ class ViTParams(Section):
 
 class TrainGrainParams(Section):
     out_dir: str = None
-    robot: DataParams = None
-    obstacles: DataParams = None
+    robot: PartParams = None
+    obstacles: PartParams = None
     vit: ViTParams = None
     loss: Literal["mse", "l1"] = None
     train: TrainParams = None
@@ -458,8 +463,8 @@ class MLPParams(Section):
 
 class TrainPoseDiffusionParams(Section):
     out_dir: str = None
-    robot: DataParams = None
-    obstacles: DataParams = None
+    robot: PartParams = None
+    obstacles: PartParams = None
     mlp: MLPParams = None
     diffusion: DiffusionParams = None
     train: TrainParams = None

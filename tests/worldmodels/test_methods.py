@@ -27,8 +27,10 @@ def _check(model, samples, n_obstacles):
 @pytest.mark.parametrize("stage,method", [("train_grain", "grain"), ("train_pose_diffusion", "pose_diffusion")])
 def test_pose_output_methods_train_save_load_predict(processed, tmp_path, monkeypatch, stage, method):
     p = stage_params(processed, tmp_path, stage)
+    p[stage]["robot"] = {**p[stage]["robot"], "train": {"epochs": p[stage]["train"]["epochs"] + 1}}  # per network
     monkeypatch.chdir(tmp_path)  # reports/<size>/ is relative to the working directory
     metrics = stage_main(stage, p, track=False)
+    assert metrics["robot"]["epoch"] == metrics["obstacles"]["epoch"] + 1 == p[stage]["train"]["epochs"] + 1
     assert (tmp_path / "reports" / "smoke" / f"{stage}_metrics.json").is_file()
     assert set(metrics) == {"robot", "obstacles"} and all("val_err_cm" in m for m in metrics.values())
     for m in metrics.values():  # the moved subset: the observations whose no-change error exceeds 5 mm

@@ -3,7 +3,7 @@
 Params section (``train_grain`` / ``train_pose_diffusion``)::
 
     out_dir: models/${size}/grain    # <part>/model.pt, <part>/checkpoints/<run key>/, <method>.pt
-    robot: {data: processed/${size}/robot_augmented.h5}
+    robot: {data: processed/${size}/robot_augmented.h5, train: {...}}   # train: merged over the section's
     obstacles: {data: processed/${size}/manipulator.h5}
     vit: {...}, loss: mse | l1  (GRAIN)  |  mlp: {...}, diffusion: {...}  (Pose-Diffusion)
     train: {...}                     # TrainConfig fields
@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from ..config import deep_merge
 from ..predictors.grain import GRAINPredictor
 from ..predictors.model_file import build_predictor, files_hash
 from ..predictors.normalizer import Normalizer
@@ -89,7 +90,7 @@ def train_part(stage: str, section: dict, part: str, size: str, track: bool) -> 
     kind = METHODS[stage][0]
     train_ds = PoseDataset(data, "train", images, normalizer, part)
     val_ds = PoseDataset(data, "val", images, normalizer, part)
-    tcfg = TrainConfig.from_dict(dict(section.get("train", {})))
+    tcfg = TrainConfig.from_dict(deep_merge(dict(section.get("train") or {}), dict(section[part].get("train") or {})))
     torch.manual_seed(tcfg.seed)
     model = build_predictor(part_config(stage, section, part, spec), kind, normalizer)
     dhash = files_hash([data])
