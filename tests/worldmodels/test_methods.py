@@ -66,3 +66,13 @@ def test_every_method_is_registered():
     assert names() == sorted(["diffusivegrain", "diffusivegrain_no_eaa", "e2e_diffusion", "grain", "no_change",
                               "pose_diffusion", "simulator"])
     assert not get("pose_diffusion").uses_images and get("grain").uses_images
+
+
+@pytest.mark.parametrize("stage", ["train_grain", "train_pose_diffusion"])
+def test_pose_output_methods_refuse_mirrored_training(processed, tmp_path, stage):
+    from diffusivegrain.training.pose_stages import train_part
+
+    p = stage_params(processed, tmp_path, stage)
+    section = {**p[stage], "train": {**p[stage]["train"], "hflip": True}}
+    with pytest.raises(ValueError, match=f"{stage}.train.hflip"):
+        train_part(stage, section, "obstacles", p["size"], track=False)

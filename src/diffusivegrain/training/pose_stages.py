@@ -91,6 +91,9 @@ def train_part(stage: str, section: dict, part: str, size: str, track: bool) -> 
     train_ds = PoseDataset(data, "train", images, normalizer, part)
     val_ds = PoseDataset(data, "val", images, normalizer, part)
     tcfg = TrainConfig.from_dict(deep_merge(dict(section.get("train") or {}), dict(section[part].get("train") or {})))
+    if tcfg.hflip:  # the loop mirrors image tensors; these targets are positions, which it would leave as they are
+        raise ValueError(f"params: {stage}.train.hflip: not supported (mirroring the images would not mirror "
+                         "the pose targets)")
     torch.manual_seed(tcfg.seed)
     model = build_predictor(part_config(stage, section, part, spec), kind, normalizer)
     dhash = files_hash([data])
