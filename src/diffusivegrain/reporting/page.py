@@ -300,11 +300,12 @@ def _pair(ours: Any, base: Any) -> str:
 def training_validation_table(reports: Path) -> list[str]:
     """Every method's networks on their own training data's validation split (the split each was
     tuned on), beside no change on the same observations."""
+    def load(name: str | None) -> dict | None:
+        path = reports / name if name else None
+        return json.loads(path.read_text()) if path and path.is_file() else None
+
     rows = []
     for name, (obst_file, robot_file) in TRAINING_VALIDATION:
-        def load(f):
-            path = reports / f if f else None
-            return json.loads(path.read_text()) if path and path.is_file() else None
         om, rm = load(obst_file), load(robot_file)
         if om is None and rm is None:
             continue
