@@ -50,6 +50,18 @@ def _predict_mm(predictor: Predictor, state_n, action_n, batch_size: int, predic
     return torch.cat(outs)
 
 
+def tracked_obstacles(images_pred: Iterable[np.ndarray], images_label: Iterable[np.ndarray],
+                      images_state: Iterable[np.ndarray], poses_fn: PosesFn, mm_per_px: float,
+                      gate_mm: float = GATE_MM):
+    """Per image: (obstacles of I_t, their tracks in the label, their tracks in the prediction,
+    spurious detections in the prediction). Tracks are gated Hungarian matches (None: not found)."""
+    for a, b, s in zip(images_pred, images_label, images_state):
+        ref = poses_fn(s, mm_per_px)["obstacles"]
+        lab, _ = track_obstacles(ref, poses_fn(b, mm_per_px)["obstacles"], gate_mm)
+        prd, k = track_obstacles(ref, poses_fn(a, mm_per_px)["obstacles"], gate_mm)
+        yield np.asarray(ref, float).reshape(-1, 2), lab, prd, k
+
+
 def obstacle_errors(images_pred: Iterable[np.ndarray], images_label: Iterable[np.ndarray],
                     images_state: Iterable[np.ndarray], poses_fn: PosesFn, mm_per_px: float,
                     gate_mm: float = GATE_MM, moved_mm: float = MOVED_MM) -> dict[str, float]:
@@ -65,13 +77,10 @@ def obstacle_errors(images_pred: Iterable[np.ndarray], images_label: Iterable[np
     in the label.
     """
     err, err_moving, lost, spurious, n_img = [], [], 0, 0, 0
-    for a, b, s in zip(images_pred, images_label, images_state):
-        ref = poses_fn(s, mm_per_px)["obstacles"]
-        lab, _ = track_obstacles(ref, poses_fn(b, mm_per_px)["obstacles"], gate_mm)
-        prd, k = track_obstacles(ref, poses_fn(a, mm_per_px)["obstacles"], gate_mm)
+    for ref, lab, prd, k in tracked_obstacles(images_pred, images_label, images_state, poses_fn, mm_per_px, gate_mm):
         spurious += k
         n_img += 1
-        for r, q, p in zip(np.asarray(ref, float).reshape(-1, 2), lab, prd):
+        for r, q, p in zip(ref, lab, prd):
             if q is None:
                 continue
             if p is None:
