@@ -13,10 +13,13 @@ scored from their images as the stage scores them, and the success rates are pri
 
 ``--policy`` (JSON) is merged over ``params: policy`` and checked by the params schema, so a new
 geometry can be tried without editing the params files. Rollouts are raw trials under
-``--rollouts/<settings>/<row>``, ``<settings>`` a digest of the merged ``policy`` and ``planning``
-params, the simulator's physics version and the pose reader's settings: a trial's id covers its
-setup, not its step limits, search or image reading, so a trial is reused only when it was
-recorded under the same settings. Goals (README "Policy tasks"):
+``--rollouts/<settings>/<row>``, ``<settings>`` the digest of the settings that decide a reference
+trial (``tasks.feasibility.settings_digest``: the merged ``policy`` and ``planning`` params, the
+simulator's physics version and the pose reader's settings): a trial's id covers its setup, not its
+step limits, search or image reading, so a trial is reused only when it was recorded under the same
+settings. ``--out`` keeps every trial's record as well, and the policy stage shows the upper bound's
+records as rows of Tables 1 and 2 while the digest matches its own settings
+(``policy.upper_bound_records``). Goals (README "Policy tasks"):
 upper bound >= 80 % per Table 1 task and >= 60 % per Table 2 slope, floor <= 10 %.
 
 Set OMP_NUM_THREADS=1 on a shared machine.
@@ -24,8 +27,6 @@ Set OMP_NUM_THREADS=1 on a shared machine.
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import hashlib
 import json
 import statistics
 import sys
@@ -36,6 +37,7 @@ from diffusivegrain.config import load_params, validate_section
 from diffusivegrain.planning import CostWeights
 from diffusivegrain.rig.factory import rig_from_params
 from diffusivegrain.tasks.definitions import TASKS
+from diffusivegrain.tasks.feasibility import settings_digest
 from diffusivegrain.tasks.policy import limits_factory, planner_factory
 from diffusivegrain.tasks.rollouts import run_rollouts
 from diffusivegrain.tasks.scoring import score_rollout
@@ -43,18 +45,8 @@ from diffusivegrain.tasks.tables import summarise
 from diffusivegrain.tasks.trials import policy_trials
 from diffusivegrain.sim.rig import PHYSICS_VERSION
 from diffusivegrain.utils.atomic import write_bytes_atomic
-from diffusivegrain.vision.poses import VisionConfig
 
 GOALS = {"simulator": (">=", {"table1": 0.8, "table2": 0.6}), "random": ("<=", {"table1": 0.1, "table2": 0.1})}
-
-
-def _numbers_as_floats(v):
-    """Settings with every number a float, so ``75`` from ``--policy`` and ``75.0`` from YAML agree."""
-    if isinstance(v, dict):
-        return {k: _numbers_as_floats(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_numbers_as_floats(x) for x in v]
-    return float(v) if isinstance(v, int) and not isinstance(v, bool) else v
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -95,11 +87,7 @@ def main() -> int:
     shard, shards = (int(v) for v in args.shard.split("/"))
     if not 0 <= shard < shards:
         raise SystemExit(f"--shard {args.shard}: need 0 <= I < N")
-    # the physics and the pose reader decide a rollout as much as the settings do
-    recorded_under = {"policy": p, "planning": pl, "physics": PHYSICS_VERSION,
-                      "vision": dataclasses.asdict(VisionConfig())}
-    settings = hashlib.sha256(json.dumps(_numbers_as_floats(recorded_under), sort_keys=True, default=str)
-                              .encode()).hexdigest()[:10]
+    settings = settings_digest(p, pl)  # the physics and the pose reader decide a rollout as much as the params do
     print(f"rollouts: {Path(args.rollouts) / settings}", flush=True)
     results = []
     with rig_from_params({**params, "rig": {**params["rig"], "type": "sim"}}) as rig:
@@ -122,9 +110,9 @@ def main() -> int:
                        "goal": f"{op} {goal:.0%}", "goal_met": bool(met), "mae_cm": s["mae_cm"],
                        "stop_reasons": {k: v for k, v in s["stop_reasons"].items() if v},
                        "plan_seconds_per_step_median": statistics.median(secs) if secs else None,
-                       "wall_seconds": time.perf_counter() - t0}
+                       "wall_seconds": time.perf_counter() - t0, "records": recs}
                 results.append(res)
-                print(json.dumps(res), flush=True)
+                print(json.dumps({k: v for k, v in res.items() if k != "records"}), flush=True)
     print()
     print(f"{'cell':<32} {'row':<10} {'success':>8} {'Wilson 95 %':>14} {'goal':>7} {'met':>4} {'plan s/step':>11}  stops")
     for r in results:
@@ -137,7 +125,8 @@ def main() -> int:
     if args.out:
         out = Path(args.out)
         doc = {"command": " ".join(["python", "benchmarks/task_feasibility.py", *sys.argv[1:]]),
-               "physics_version": PHYSICS_VERSION, "policy": p, "planning": pl, "results": results}
+               "physics_version": PHYSICS_VERSION, "settings": settings, "policy": p, "planning": pl,
+               "results": results}
         write_bytes_atomic(out.with_suffix(".json"), json.dumps(doc, indent=1, default=float).encode())
         write_bytes_atomic(out.with_suffix(".md"), markdown(doc).encode())
     return 0

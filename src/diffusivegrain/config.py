@@ -612,6 +612,7 @@ class PolicyParams(Section):
     agreement_steps: list[NonNegInt] = None  # steps where the upper bound also plans on the methods' states
     lockstep: PosInt = None           # trials of a batch stepped together, one world-model call per tree level
     filmstrip_panels: PosInt = None
+    upper_bound_records: list[str] = None  # feasibility files whose upper-bound trials the tables show
 
     @model_validator(mode="after")
     def _starts_outside_targets(self):

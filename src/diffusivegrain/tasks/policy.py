@@ -25,6 +25,7 @@ from ..worldmodels import WorldModel
 from ..worldmodels.simulator import SimulatorWorldModel
 from .closed_loop import Limits
 from .definitions import TASKS, Task
+from .feasibility import merge_upper_bound
 from .trials import PolicyTrial, policy_trials
 
 METHODS = ("GRAIN", "DiffusiveGRAIN")
@@ -146,18 +147,18 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
         if log_batch is not None:
             log_batch(batch, records[batch.name])
     out = reports_dir(params)
+    # the upper bound's rows, measured apart under the same settings, unless it ran here
+    sources = [] if "simulator" in refs else merge_upper_bound(records, p.get("upper_bound_records") or (), p, pl)
     t1 = [r for name, rs in records.items() if name.startswith("table1") for r in rs]
     t2 = [r for name, rs in records.items() if name.startswith("table2") for r in rs]
     files = []
     notes = tuple(f"not run, no world model file: {m}" for m in missing)
     notes += (f"success from the images; Wilson 95 % interval in brackets; MAE of the final state; "
               f"DiffusiveGRAIN plans with {pl['mode']} search, GRAIN greedily one step ahead",)
-    if refs:
+    if refs or any(n.endswith("-simulator") for n in records):
         notes += ("reference rows, not methods: the upper bound plans like DiffusiveGRAIN over the simulator "
                   "itself (a perfect world model); the floor takes uniformly random actions; same trials and limits",)
-    if "simulator" not in refs:
-        notes += ("the upper bound on the same trials, geometry and limits is measured apart, by "
-                  "benchmarks/task_feasibility.py (feasibility_table1.md and feasibility_table2.md beside this table)",)
+    notes += tuple(sources)
     summary = {name: {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summarise(rs).items()}
                for name, rs in records.items()}
     with staged_outputs() as stage:  # tables, filmstrips and records land together or not at all
