@@ -187,6 +187,8 @@ train_env:          # f_e: conditional DDPM U-Net (paper Table 4 values; sizes o
   unet: {base_channels: 64, channel_mults: [1, 2, 4, 8, 16], num_res_blocks: 2, dropout: 0.1, time_emb_dim: 32, activation: relu}
   diffusion: {num_train_timesteps: 150, beta_start: 0.0001, beta_end: 0.025, beta_schedule: linear, prediction_type: epsilon, loss: mse, sampler: ddpm, num_inference_steps: 150, ddim_eta: 0.0}
   window_px: null   # null: the whole image; n: learn the change in an n-pixel window centred on the action
+  change_weight: 0.0   # pixels whose change exceeds change_mm weigh 1 + this in the loss (0: all alike)
+  change_mm: 3.0
   train: {epochs: 100, batch_size: 1, lr: 1.0e-5, weight_decay: 1.0e-5, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 1, keep_last: 2}
   eval: {n_samples: 64, batch_size: 16, sampler: ddim, num_inference_steps: 10, seed: 0, every: 1, n_figures: 4}
 
@@ -206,6 +208,8 @@ train_e2e:          # E2E-Diffusion: f_e's conditional U-Net diffusion on manipu
   unet: {base_channels: 64, channel_mults: [1, 2, 4, 8, 16], num_res_blocks: 2, dropout: 0.1, time_emb_dim: 32, activation: relu}
   diffusion: {num_train_timesteps: 150, beta_start: 0.0001, beta_end: 0.025, beta_schedule: linear, prediction_type: epsilon, loss: mse, sampler: ddpm, num_inference_steps: 150, ddim_eta: 0.0}
   window_px: null   # null: the whole image; n: learn the change in an n-pixel window centred on the action
+  change_weight: 0.0   # pixels whose change exceeds change_mm weigh 1 + this in the loss (0: all alike)
+  change_mm: 3.0
   train: {epochs: 100, batch_size: 1, lr: 1.0e-5, weight_decay: 1.0e-5, grad_clip: 1.0, num_workers: 0, seed: 0, amp: true, checkpoint_every: 1, keep_last: 2}
   eval: {n_samples: 64, batch_size: 16, sampler: ddim, num_inference_steps: 10, seed: 0, every: 1, n_figures: 4}
 

@@ -409,6 +409,8 @@ class TrainEnvParams(Section):
     unet: UNetParams = None
     diffusion: DiffusionParams = None
     window_px: Annotated[int, Field(ge=8)] | None = None
+    change_weight: NonNeg = None     # extra loss weight of pixels that change more than change_mm
+    change_mm: Pos = None
     train: TrainParams = None
     eval: EvalParams = None
 

@@ -148,3 +148,37 @@ def test_env_window_predicts_inside_the_window_around_the_action_and_no_change_o
     assert torch.isfinite(m.compute_loss(batch))
     with pytest.raises(ValueError, match="window_px"):
         EnvPredictorConfig(u, window_px=4)
+
+
+def test_env_change_weight_counts_the_changed_pixels_more_and_zero_is_the_plain_loss():
+    from diffusivegrain.predictors import EnvPredictor, EnvPredictorConfig
+
+    u = UNetConfig(5, 1, 4, [1, 2], 1, 0.0, 16)
+    norm = Normalizer.from_dict({**NORM, "delta_compand_mm": 10.0})
+    d = DiffusionConfig(num_train_timesteps=4, num_inference_steps=4, prediction_type="sample")
+    plain, weighted = (EnvPredictor(EnvPredictorConfig(u, d, change_weight=w, change_mm=3.0), norm) for w in (0.0, 9.0))
+    weighted.load_state_dict(plain.state_dict())
+    target_mm = torch.zeros(2, 1, 32, 32)
+    target_mm[:, :, 10:14, 10:14] = 20.0  # an obstacle's move: 16 changed pixels of 1,024
+    batch = {"state": torch.zeros(2, 1, 32, 32), "action": -torch.ones(2, 3, 32, 32),
+             "target": norm.delta_to_norm(target_mm)}
+    x0 = batch["target"]
+    with torch.no_grad():  # the same noise and timesteps for both (the global RNG)
+        torch.manual_seed(0)
+        base = plain.compute_loss(batch)
+        torch.manual_seed(0)
+        w_loss = weighted.compute_loss(batch)
+    assert torch.isfinite(base) and torch.isfinite(w_loss) and not torch.isclose(base, w_loss)
+    # the weighted mean by hand, from the same draws as compute_loss makes them
+    torch.manual_seed(0)
+    noise = torch.randn_like(x0)
+    t = torch.randint(0, 4, (2,))
+    with torch.no_grad():
+        out = plain.diffusion.unet(torch.cat([plain.diffusion.train_scheduler.add_noise(x0, noise, t),
+                                              batch["state"], batch["action"]], 1), t)
+    err = (out - x0) ** 2
+    w = 1.0 + 9.0 * (target_mm.abs() > 3.0).float()
+    assert torch.isclose(w_loss, (w * err).sum() / w.sum(), rtol=1e-5)
+    assert torch.isclose(base, err.mean(), rtol=1e-5)
+    with pytest.raises(ValueError, match="change_weight"):
+        EnvPredictorConfig(u, d, change_weight=-1.0)

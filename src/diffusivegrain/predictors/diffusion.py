@@ -101,8 +101,9 @@ class ConditionalDiffusion(nn.Module):
         self.unet, self.cfg, self.x_channels = unet, cfg, x_channels
         self.train_scheduler = make_scheduler(cfg, "ddpm")
 
-    def loss(self, x0: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
-        """x0 (B, C_x, H, W) clean target, cond (B, C_c, H, W) -> scalar loss. Uses the global RNG."""
+    def loss(self, x0: torch.Tensor, cond: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
+        """x0 (B, C_x, H, W) clean target, cond (B, C_c, H, W) -> scalar loss. Uses the global RNG.
+        ``weight`` (like x0): per-pixel weights, the loss their weighted mean."""
         B = x0.shape[0]
         noise = torch.randn_like(x0)
         t = torch.randint(0, self.cfg.num_train_timesteps, (B,), device=x0.device)
@@ -111,7 +112,10 @@ class ConditionalDiffusion(nn.Module):
         target = noise if self.cfg.prediction_type == "epsilon" else x0
         if self.cfg.prediction_type not in ("epsilon", "sample"):
             raise ValueError(f"prediction_type {self.cfg.prediction_type!r} is not supported for training")
-        return F.mse_loss(pred, target) if self.cfg.loss == "mse" else F.l1_loss(pred, target)
+        if weight is None:
+            return F.mse_loss(pred, target) if self.cfg.loss == "mse" else F.l1_loss(pred, target)
+        err = (pred - target) ** 2 if self.cfg.loss == "mse" else (pred - target).abs()
+        return (weight * err).sum() / weight.sum()
 
     @torch.no_grad()
     def sample(

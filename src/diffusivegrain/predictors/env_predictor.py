@@ -6,6 +6,9 @@ U-Net input: cat([x_t (1), I_t (1), A_t (3)]) = 5 channels, output the noise (1 
 on the action image's drawn pixels (moved inside the image at the walls); outside the window the
 change is zero. A convolutional U-Net does not need the whole tank to predict a change that is
 local, and the window's share of the loss is the part of the image that changes. None: whole image.
+
+``change_weight``: a pixel whose change exceeds ``change_mm`` weighs ``1 + change_weight`` in the
+loss (0: every pixel alike). An action changes few pixels, a moved obstacle fewer still.
 """
 from __future__ import annotations
 
@@ -31,10 +34,15 @@ class EnvPredictorConfig:
     unet: UNetConfig = field(default_factory=paper_env_unet)
     diffusion: DiffusionConfig = field(default_factory=DiffusionConfig)
     window_px: int | None = None
+    change_weight: float = 0.0
+    change_mm: float = 3.0
 
     def __post_init__(self) -> None:
         if self.window_px is not None and int(self.window_px) < 8:
             raise ValueError(f"EnvPredictorConfig.window_px must be >= 8 or None, got {self.window_px}")
+        if self.change_weight < 0 or self.change_mm <= 0:
+            raise ValueError(f"EnvPredictorConfig: change_weight must be >= 0 and change_mm > 0, got "
+                             f"{self.change_weight} and {self.change_mm}")
         if isinstance(self.unet, dict):
             self.unet = UNetConfig.from_dict({"in_channels": 5, "out_channels": 1, **self.unet})
         if isinstance(self.diffusion, dict):
@@ -45,7 +53,8 @@ class EnvPredictorConfig:
             raise ValueError("EnvPredictorConfig.unet.time_emb_dim: f_e is a diffusion model and needs one")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"unet": self.unet.to_dict(), "diffusion": self.diffusion.to_dict(), "window_px": self.window_px}
+        return {"unet": self.unet.to_dict(), "diffusion": self.diffusion.to_dict(), "window_px": self.window_px,
+                "change_weight": self.change_weight, "change_mm": self.change_mm}
 
 
 def action_windows(action_n: torch.Tensor, size: int) -> list[tuple[int, int]]:
@@ -96,7 +105,11 @@ class EnvPredictor(Predictor):
         if w is not None:
             corners = action_windows(batch["action"], w)
             cond, target = crop_windows(cond, corners, w), crop_windows(target, corners, w)
-        return self.diffusion.loss(target, cond)
+        weight = None
+        if self.cfg.change_weight > 0:
+            changed = self.normalizer.delta_from_norm(target).abs() > self.cfg.change_mm
+            weight = 1.0 + self.cfg.change_weight * changed.to(target.dtype)
+        return self.diffusion.loss(target, cond, weight)
 
     @torch.no_grad()
     def sample_delta(self, state_n: torch.Tensor, action_n: torch.Tensor, sampler: str | None = None,

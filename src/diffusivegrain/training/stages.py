@@ -8,6 +8,8 @@ A params section (``train_env`` / ``train_robot``) looks like::
     normalizer: {delta_compand_mm}  # optional, overrides/extends the file's ranges
     diffusion: {...}                # train_env only, DiffusionConfig fields
     window_px: null                 # train_env (and train_e2e): learn the change in a window around the action
+    change_weight: 0.0              # train_env (and train_e2e): pixels changing > change_mm weigh 1 + this in the loss
+    change_mm: 3.0
     loss: mse                       # train_robot only
     train: {...}                    # TrainConfig fields
     eval: {n_samples, batch_size, n_figures, every, mm_per_px, sampler, num_inference_steps}
@@ -43,7 +45,8 @@ STAGES = {"env": "train_env", "robot": "train_robot"}
 def predictor_config(kind: str, section: dict) -> dict:
     if kind == "env":
         return {"unet": dict(section["unet"]), "diffusion": dict(section.get("diffusion", {})),
-                "window_px": section.get("window_px")}
+                "window_px": section.get("window_px"), "change_weight": float(section.get("change_weight", 0.0)),
+                "change_mm": float(section.get("change_mm", 3.0))}
     return {"unet": dict(section["unet"]), "loss": section.get("loss", "mse")}
 
 
