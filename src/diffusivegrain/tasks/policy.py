@@ -9,7 +9,9 @@ Two reference rows (``policy.references``), never methods:
   simulator itself as world model (``worldmodels.simulator``), which predicts every step exactly.
   On DiffusiveGRAIN's and GRAIN's trials it also plans on each observed state, and its first action
   is recorded beside theirs (first-action agreement). Without its row, ``policy.agreement_steps``
-  names the steps at which it still does so (at 4-10 s per plan, every step would cost hours).
+  names the steps at which it still does so (at 4-10 s per plan, every step would cost hours), and
+  its rows come from the trials ``benchmarks/task_feasibility.py`` recorded under the same settings
+  (``policy.upper_bound_records``, ``tasks.feasibility``).
 - ``random``, the floor: actions uniform over the six, seeded per trial, the same limits.
 """
 from __future__ import annotations
