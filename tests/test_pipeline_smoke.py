@@ -26,8 +26,10 @@ def test_dvc_repro_smoke(tmp_path):
     eaa = json.loads((repo / "reports/smoke/table3_metrics.json").read_text())["eaa"]
     assert eaa["eaa_n"] > 0 and eaa["eaa_change_mm_median"] >= 0.0  # what EAA changes, on the test samples
     assert "EAA on these samples" in (repo / "reports/smoke/table3.md").read_text()
-    for committed in (ROOT / "reports/default").iterdir():  # a smoke run never overwrites the default's reports
-        assert (repo / "reports/default" / committed.name).read_bytes() == committed.read_bytes(), committed.name
+    committed = [f for f in (ROOT / "reports/default").rglob("*") if f.is_file()]
+    for f in committed:  # a smoke run never overwrites the default's reports
+        rel = f.relative_to(ROOT)
+        assert (repo / rel).read_bytes() == f.read_bytes(), str(rel)
     import mlflow
 
     mlflow.set_tracking_uri(f"sqlite:///{repo / 'mlflow.db'}")
