@@ -417,7 +417,7 @@ stages:
     - src/diffusivegrain/utils
     - models/${size}/grain
     - models/${size}/worldmodels
-    - reports/${size}/feasibility
+    - reports/feasibility
     params:
     - size
     - params_stages.yaml:

@@ -304,7 +304,7 @@ policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
   filmstrip_panels: 5
   # the upper bound's rows when it is not in references: its trials as benchmarks/task_feasibility.py
   # recorded them (--out), shown while they were recorded under these settings (tasks/feasibility.py)
-  upper_bound_records: ['reports/${size}/feasibility/table1.json', 'reports/${size}/feasibility/table2.json']
+  upper_bound_records: ['reports/feasibility/${size}/table1.json', 'reports/feasibility/${size}/table2.json']
 
 deploy:             # one task in closed loop on rig.type (sim; real: a person runs it); dvc's stage: the simulator
   task: locomotion

@@ -96,11 +96,13 @@ def test_the_closure_follows_relative_and_function_level_imports():
 
 def test_every_stage_keeps_its_outputs_and_lock_entry_per_size():
     """Each stage is a one-item matrix over ${size} (dvc.lock: one entry per stage and size) and
-    every path it writes or reads from the pipeline lies in a size's folder."""
+    every path it writes or reads from the pipeline lies in a size's folder. Two committed inputs
+    are shared by every size, so that a new size needs no folder of its own before its first run:
+    raw_real (real-rig sessions) and reports/feasibility (the upper bound measured apart)."""
     stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
     for name, st in stages.items():
         assert st.get("matrix") == {"size": ["${size}"]}, f"dvc.yaml stage {name!r}: matrix: {{size: [${{size}}]}}"
         paths = [next(iter(x)) if isinstance(x, dict) else x for key in ("outs", "metrics", "plots")
                  for x in st.get(key, [])] + [d for d in st.get("deps", []) if not d.startswith(("src/", "pipeline/"))]
-        unsized = [p for p in paths if "${size}" not in p and p != "raw_real"]
+        unsized = [p for p in paths if "${size}" not in p and p not in ("raw_real", "reports/feasibility")]
         assert not unsized, f"dvc.yaml stage {name!r}: paths outside the size's folder: {unsized}"
