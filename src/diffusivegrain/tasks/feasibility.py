@@ -53,9 +53,10 @@ def upper_bound_records(path: str | Path, policy: dict, planning: dict) -> tuple
         doc = json.loads(path.read_text())
     except json.JSONDecodeError as e:
         raise ValueError(f"{path}: not a feasibility file ({e})") from None
-    if doc.get("settings") != settings_digest(policy, planning):
+    current = settings_digest(policy, planning)
+    if doc.get("settings") != current:
         return [], (f"upper bound: {path} was recorded under other settings ({doc.get('settings')}, these are "
-                    f"{settings_digest(policy, planning)}); re-run `{doc.get('command', 'benchmarks/task_feasibility.py')}`")
+                    f"{current}); re-run `{doc.get('command', 'benchmarks/task_feasibility.py')}`")
     recs = [{**r, "table": res["table"], "measured_apart": path.name}
             for res in doc.get("results", []) if res.get("row") == "simulator" for r in res.get("records") or []]
     if not recs:
