@@ -25,10 +25,13 @@ sizes:
     train_env:       # chosen on f_e's validation split (docs/fe_tuning.md): x0 prediction + MSE, companded
                      # changes, cosine LR + weight EMA, learnt in a 48 px window on the action (the legs'
                      # pits and the obstacles they move lie inside it), 16 channels, four levels, 60 epochs
-                     # (20: 0.59x no change on moved obstacles, 40: 0.43x, 60: 0.37x); scored with the
-                     # world models' DDPM-20 sampler
+                     # (20: 0.59x no change on moved obstacles, 40: 0.43x, 60: 0.37x), pixels changing
+                     # > 3 mm weighted 5x in the loss (lost obstacles 3.5 / 3.1 % on seeds 0 / 1, against
+                     # 3.5 / 6.3 % unweighted); scored with the world models' DDPM-20 sampler
       normalizer: {delta_compand_mm: 10.0}
       window_px: 48
+      change_weight: 4.0
+      change_mm: 3.0
       unet: {base_channels: 16, channel_mults: [1, 2, 4, 8], num_res_blocks: 1}
       diffusion: {prediction_type: sample, loss: mse}
       train: {epochs: 60, batch_size: 4, lr: 5.0e-4, lr_schedule: cosine, warmup_steps: 50, ema_decay: 0.995}
