@@ -46,7 +46,7 @@ sizes:
     train_e2e:       # f_e's recipe on both datasets (each epoch 1.5x f_e's samples), chosen on its own
                      # validation split (docs/baseline_tuning.md): the 48 px window, 16 channels and 60
                      # epochs gave 1.45 cm on moved obstacles by epoch 30, against 2.76 for the whole-image,
-                     # 8-channel, 20-epoch recipe before
+                     # 8-channel, 20-epoch recipe before; f_e's change-weighted loss gave no clear gain here
       normalizer: {delta_compand_mm: 10.0}
       window_px: 48
       unet: {base_channels: 16, channel_mults: [1, 2, 4, 8], num_res_blocks: 1}
