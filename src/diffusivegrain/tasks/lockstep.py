@@ -6,8 +6,11 @@ trial of the group has made its call, then one of them makes a single call for a
 trial, so the batch is the same in every run) and hands each its share. A tree search thus makes
 one world-model call per tree level for all live trials. A trial that ends leaves the group.
 
-A learned model predicts each sample from its own seed, whatever else is in its batch, so a
-trial's rollout is the one it would have alone.
+A learned model draws each sample's noise from its own seed, whatever else is in its batch, but
+a CPU convolution's rounding depends on the batch's size (about 5e-5 mm in f_e's output between
+batches of 6 and 24; none between batches of one size, whatever their other samples), so a
+near-tie in a planner's costs can go the other way than it goes for the trial alone. A run is
+still deterministic: the group's calls are the same in every run.
 """
 from __future__ import annotations
 
