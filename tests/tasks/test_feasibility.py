@@ -72,3 +72,17 @@ def test_merged_records_become_the_upper_bound_row_of_the_cells_the_stage_ran(tm
     other = {"table1-locomotion-DiffusiveGRAIN": stage["table1-manipulation-DiffusiveGRAIN"]}
     merge_upper_bound(other, [good], policy, planning)
     assert list(other) == ["table1-locomotion-DiffusiveGRAIN"]
+
+
+def test_each_table_names_only_the_files_with_rows_for_it(tmp_path):
+    policy, planning = _params()
+    digest = settings_digest(policy, planning)
+    t1 = _write(tmp_path / "table1.json", digest, [_record("manipulation", True)], table="table1")
+    t2 = _write(tmp_path / "table2.json", digest, [_record("loco_manipulation", True, slope=16.0)], table="table2")
+    stale = _write(tmp_path / "stale.json", "0123456789", [_record("manipulation", True)], table="table2")
+    lines = merge_upper_bound({}, [t1, t2, stale, tmp_path / "absent.json"], policy, planning)
+    assert [("table1.json" in x, "table2.json" in x) for x in lines["table1"]] == [(True, False), (False, False)]
+    assert "absent.json" in lines["table1"][1]  # unreadable: speaks to both tables
+    assert ["table2.json" in x for x in lines["table2"][:1]] == [True]
+    assert "stale.json" in lines["table2"][1] and "other settings" in lines["table2"][1]  # stale: its own table only
+    assert "absent.json" in lines["table2"][2] and len(lines["table2"]) == 3

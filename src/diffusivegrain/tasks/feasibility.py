@@ -65,18 +65,29 @@ def upper_bound_records(path: str | Path, policy: dict, planning: dict) -> tuple
                   f"`{doc['command']}` ({path.name}, settings {doc['settings']}), not re-run by this stage")
 
 
-def merge_upper_bound(records: dict[str, list[dict]], files, policy: dict, planning: dict) -> list[str]:
+def merge_upper_bound(records: dict[str, list[dict]], files, policy: dict, planning: dict) -> dict[str, list[str]]:
     """Add the upper bound's records of each feasibility file to ``records`` (batch name -> trial
     records) under the names the policy stage gives its own batches (``table1-<task>-simulator``,
-    ``table2-<slope>deg-simulator``), for the cells (task, slope) the stage ran. Returns one line
-    per file saying where its rows come from."""
+    ``table2-<slope>deg-simulator``), for the cells (task, slope) the stage ran. Returns, per table
+    (``table1`` / ``table2``), one line per file that holds rows for it saying where they come from;
+    a file that cannot be read for its tables speaks to both."""
     cells = {name.rsplit("-", 1)[0] for name in records}
-    lines = []
+    lines: dict[str, list[str]] = {}
     for f in files:
         recs, line = upper_bound_records(f, policy, planning)
-        lines.append(line)
+        for table in sorted({r["table"] for r in recs} or _tables_named(f)):
+            lines.setdefault(table, []).append(line)
         for r in recs:
             cell = f"{r['table']}-" + (r["task"] if r["table"] == "table1" else f"{r['slope_deg']:g}deg")
             if cell in cells:
                 records.setdefault(f"{cell}-simulator", []).append(r)
     return lines
+
+
+def _tables_named(path: str | Path) -> set[str]:
+    """The tables a feasibility file's results are for; both when it names none or cannot be read."""
+    try:
+        tables = {res["table"] for res in json.loads(Path(path).read_text()).get("results", []) if "table" in res}
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):
+        tables = set()
+    return tables or {"table1", "table2"}

@@ -150,7 +150,7 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
             log_batch(batch, records[batch.name])
     out = reports_dir(params)
     # the upper bound's rows, measured apart under the same settings, unless it ran here
-    sources = [] if "simulator" in refs else merge_upper_bound(records, p.get("upper_bound_records") or (), p, pl)
+    sources = {} if "simulator" in refs else merge_upper_bound(records, p.get("upper_bound_records") or (), p, pl)
     t1 = [r for name, rs in records.items() if name.startswith("table1") for r in rs]
     t2 = [r for name, rs in records.items() if name.startswith("table2") for r in rs]
     files = []
@@ -160,7 +160,6 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
     if refs or any(n.endswith("-simulator") for n in records):
         notes += ("reference rows, not methods: the upper bound plans like DiffusiveGRAIN over the simulator "
                   "itself (a perfect world model); the floor takes uniformly random actions; same trials and limits",)
-    notes += tuple(sources)
     summary = {name: {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summarise(rs).items()}
                for name, rs in records.items()}
     with staged_outputs() as stage:  # tables, filmstrips and records land together or not at all
@@ -171,7 +170,8 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
                  "Table 2: out-of-distribution loco-manipulation with rocks", "fig_ood_filmstrips.png")):
             if not records_of:
                 continue
-            files += write_table(table_rows(records_of), keys, title, out / table, notes, stage=stage)
+            files += write_table(table_rows(records_of), keys, title, out / table, notes + tuple(sources.get(table, ())),
+                                 stage=stage)
             strip = [paths[n][0] for n in paths if n.startswith(table) and paths[n] and not n.endswith("-random")]
             filmstrip(strip, stage(out / fig), int(p.get("filmstrip_panels", 5)))
             files.append(out / fig)
