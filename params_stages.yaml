@@ -16,6 +16,11 @@ sim:
     thin_flow_stop_angle_deg: 32.76
     h_stop_length_mm: 0.39
     flow_depth_mm: 5.0
+    relax: 0.4                      # relaxation: share of a cell's excess slope it gives per iteration
+    # relaxation: a cell is at rest once its outflow in one iteration (outflow) or the excess height a
+    # full relaxation would move (excess; relax is then only the pseudo-time step) is below tol_mm
+    stop_rule: outflow
+    tol_mm: 0.01
     # relaxation (single-layer flow rule) | two_layer (rolling layer over a static bed, experimental:
     # not yet identified against the calibration targets, docs/simulator.md)
     flow_model: relaxation

@@ -2,9 +2,11 @@
 
     python benchmarks/flow_numerics.py                                  # the default settings grid, one core
     python benchmarks/flow_numerics.py --settings 0.4:0.01 1.0:0.05 --json reports/simulator/flow_numerics.json
+    python benchmarks/flow_numerics.py --stop-rule excess --json reports/simulator/flow_numerics_excess.json
 
 ``sim.sand.relax`` (the share of a cell's excess slope it gives away per iteration) and
-``sim.sand.tol_mm`` (the outflow below which a cell counts as at rest) are numerical choices, not
+``sim.sand.tol_mm`` (where a cell counts as at rest, by ``sim.sand.stop_rule``: its outflow in one
+iteration, or the excess height a full relaxation would move) are numerical choices, not
 material ones: a converged scheme gives the same deposits for any small enough values. Per setting
 ``relax:tol_mm``, with everything else as configured, this measures side by side in one run:
 - cost: median execute ms and flow-rule iterations per action at 20 and 24 deg (``bench_sim.py
@@ -37,7 +39,10 @@ from diffusivegrain.rig import ActionCommand, ObstacleSpec, TrialSetup  # noqa: 
 from diffusivegrain.sim import SimConfig, SimRig  # noqa: E402
 from diffusivegrain.utils.atomic import write_bytes_atomic  # noqa: E402
 
-DEFAULT_SETTINGS = tuple(f"{r:g}:{t:g}" for t in (0.01, 0.005, 0.03, 0.1) for r in (0.4, 0.2, 0.7, 1.0))
+DEFAULT_SETTINGS = {  # tol_mm of the excess rule = the outflow rule's / relax at the configured 0.4
+    "outflow": tuple(f"{r:g}:{t:g}" for t in (0.01, 0.005, 0.03, 0.1) for r in (0.4, 0.2, 0.7, 1.0)),
+    "excess": tuple(f"{r:g}:{t:g}" for t in (0.025, 0.0125, 0.05, 0.1) for r in (0.4, 0.2, 0.7, 1.0)),
+}
 CASES = {
     "manipulator": lambda slope, seed: (
         TrialSetup("manipulator", slope, (ObstacleSpec(260, 330), ObstacleSpec(340, 330)), 0.0, None, seed),
@@ -46,8 +51,9 @@ CASES = {
 }
 
 
-def with_numerics(cfg: SimConfig, relax: float, tol: float) -> SimConfig:
-    return dataclasses.replace(cfg, sand=dataclasses.replace(cfg.sand, relax=relax, tol_mm=tol))
+def with_numerics(cfg: SimConfig, relax: float, tol: float, stop_rule: str | None = None) -> SimConfig:
+    return dataclasses.replace(cfg, sand=dataclasses.replace(cfg.sand, relax=relax, tol_mm=tol,
+                                                             stop_rule=stop_rule or cfg.sand.stop_rule))
 
 
 def cost(cfg: SimConfig, seeds: int = 5) -> dict:
@@ -66,7 +72,7 @@ def cost(cfg: SimConfig, seeds: int = 5) -> dict:
 def physics(values: dict, cfg: SimConfig) -> dict:
     """The calibration probes at ``cfg``'s sand numerics (``values``: the configured identified values)."""
     sand = cfg.sand
-    keyed = {**values, "sim.sand.relax": sand.relax, "sim.sand.tol_mm": sand.tol_mm}
+    keyed = {**values, "sim.sand.relax": sand.relax, "sim.sand.tol_mm": sand.tol_mm, "sim.sand.stop_rule": sand.stop_rule}
     spacing = cal.spacing_ratios(keyed, 3, gaps=(0, 2), directions=("fore_aft", "lateral"))
     untouched = cal.untouched_move(keyed, 4)
     checks = cal.sand_checks(cfg)
@@ -94,18 +100,23 @@ def configured_values() -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--settings", nargs="+", default=list(DEFAULT_SETTINGS), metavar="RELAX:TOL_MM")
+    ap.add_argument("--stop-rule", choices=tuple(DEFAULT_SETTINGS), default=None,
+                    help="sim.sand.stop_rule for every setting (default: the configured one)")
+    ap.add_argument("--settings", nargs="+", default=None, metavar="RELAX:TOL_MM",
+                    help="default: a 4 x 4 grid around the configured values, per stop rule")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
     base, values = SimConfig(), configured_values()
+    rule = args.stop_rule or base.sand.stop_rule
     rows = {}
-    for s in args.settings:
+    for s in args.settings or DEFAULT_SETTINGS[rule]:
         relax, tol = (float(v) for v in s.split(":"))
-        cfg = with_numerics(base, relax, tol)
+        cfg = with_numerics(base, relax, tol, rule)
         rows[s] = {"relax": relax, "tol_mm": tol, "cost": cost(cfg), "physics": physics(values, cfg)}
         print(s, json.dumps(rows[s]), flush=True)
     report = {"source": "SIMULATED ground truth (benchmarks/flow_numerics.py), one core",
-              "configured": f"{base.sand.relax:g}:{base.sand.tol_mm:g}", "settings": rows}
+              "configured": f"{base.sand.stop_rule} {base.sand.relax:g}:{base.sand.tol_mm:g}", "stop_rule": rule,
+              "settings": rows}
     if args.json:
         write_bytes_atomic(args.json, (json.dumps(report, indent=1) + "\n").encode())
         print(f"wrote {args.json}")

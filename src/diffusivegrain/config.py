@@ -82,6 +82,7 @@ class SandParams(Section):
     flow_depth_mm: Pos = None
     relax: Annotated[float, Field(gt=0, le=1)] = None
     tol_mm: Pos = None
+    stop_rule: Literal["outflow", "excess"] = None
     flow_model: Literal["relaxation", "two_layer"] = None
     rolling_speed: Annotated[float, Field(gt=0, le=2)] = None
     exchange_rate: Pos = None

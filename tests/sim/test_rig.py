@@ -39,6 +39,7 @@ def test_signature_covers_settings_and_the_physics_version_not_the_source(monkey
 
     base = SimRig(SimConfig()).signature()
     assert SimRig(SimConfig.from_dict({"sand": {"relax": 0.3}})).signature() != base
+    assert SimRig(SimConfig.from_dict({"sand": {"stop_rule": "excess"}})).signature() != base
     monkeypatch.setattr(pathlib.Path, "read_bytes", lambda self: b"# an edited comment")
     assert SimRig(SimConfig()).signature() == base  # editing sim/ source alone keeps the trial ids
     monkeypatch.setattr(simrig, "PHYSICS_VERSION", simrig.PHYSICS_VERSION + 1)

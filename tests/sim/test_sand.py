@@ -139,3 +139,27 @@ def test_a_dropped_heap_rests_at_the_angle_of_repose():
     angle = math.degrees(math.atan(np.median(np.hypot(gx, gy)[flank])))
     assert 21.0 <= angle <= 23.0  # glass beads: 21-23 deg for a heap's face
     assert w.sand.volume_mm3 == pytest.approx(v0)
+
+
+def _pit_deposit(stop_rule: str, relax: float, tol_mm: float) -> np.ndarray:
+    cfg = SandConfig()
+    bed = SandBed((300, 300), 5.0, 20.0, cfg.angle_of_repose_deg, cfg.angle_max_stability_deg, 5.0, relax=relax,
+                  tol_mm=tol_mm, thin_stop_angle_deg=cfg.thin_flow_stop_angle_deg,
+                  h_stop_length_mm=cfg.h_stop_length_mm, stop_rule=stop_rule)
+    bed.h[28:32, 25:35] -= 20.0  # a pit 20 mm deep, 50 x 20 mm, mid-bed
+    v0 = bed.volume_mm3
+    bed.seed_unstable()
+    bed.relax()
+    assert not bed.is_flowing() and bed.volume_mm3 == pytest.approx(v0, abs=1e-6)
+    return bed.h
+
+
+@pytest.mark.parametrize("stop_rule, tol_mm, same", [("excess", 0.025, True), ("outflow", 0.01, False)])
+def test_with_the_excess_stop_rule_the_deposit_does_not_depend_on_the_pseudo_time_step(stop_rule, tol_mm, same):
+    """relax 0.2 and 0.7 settle a pit alike when a cell stops by the excess a full relaxation would
+    move; by its outflow per iteration (which relax scales) the deposit depends on relax."""
+    a, b = _pit_deposit(stop_rule, 0.2, tol_mm), _pit_deposit(stop_rule, 0.7, tol_mm)
+    changed = (np.abs(a) > 0.5) | (np.abs(b) > 0.5)
+    alike = (np.abs(a - b)[changed].mean() < 0.2
+             and abs(int((np.abs(a) > 0.5).sum()) - int((np.abs(b) > 0.5).sum())) <= 0.05 * changed.sum())
+    assert alike == same

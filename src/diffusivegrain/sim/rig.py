@@ -48,6 +48,8 @@ class SimRig(Rig):
         if self.cfg.sand.flow_model == "relaxation":  # the two-layer settings play no part
             for key in TWO_LAYER_KEYS:
                 del config["sand"][key]
+        if config["sand"]["stop_rule"] == "outflow":  # the rule of every capture before there was a choice
+            del config["sand"]["stop_rule"]
         blob = json.dumps({"config": config, "physics_version": PHYSICS_VERSION}, sort_keys=True)
         return "sim:" + hashlib.sha256(blob.encode()).hexdigest()[:16]
 

@@ -44,7 +44,7 @@ _OFFS = np.array(
 @nb.njit(cache=True, nogil=True)
 def _relax(
     h, flowing, owner, top, ring, centre, n_owner_cells, width_cells, disp, base, gave, tan_start, tan_stop,
-    sin_phi, cos_phi, dx, flow_depth, relax, max_iters, tol, h_rest, tan_thin, stop_len,
+    sin_phi, cos_phi, dx, flow_depth, relax, max_iters, tol, h_rest, tan_thin, stop_len, stop_on_excess=False,
 ):
     """Iterate the flow rule in place. Returns (iterations, volume moved in mm^3).
 
@@ -54,6 +54,10 @@ def _relax(
 
     Only cells that may change are visited: a cell is revisited when it, or a neighbour, changed
     height or flow state in the previous iteration (all others are at rest by construction).
+
+    A cell stays flowing while its outflow in this iteration exceeds ``tol``, or, with
+    ``stop_on_excess``, while the excess height it would give in one full relaxation (``relax`` = 1)
+    does: then ``relax`` is only the pseudo-time step, and where flows stop does not depend on it.
 
     ``stop_len`` > 0 enables the h_stop law (see the module docstring) with ``tan_stop`` the
     thick-layer angle, ``tan_thin`` the thin-layer angle and ``h_rest`` the surface when the bed was
@@ -173,7 +177,7 @@ def _relax(
                         base[oc, 1] += step * di / norm
                 if out > 0.0:
                     touched[i, j] = 1
-                if out > tol:
+                if (ex_sum / (2.0 * cos_phi) if stop_on_excess else out) > tol:
                     gave[i, j] = 1
                     nxt[i, j] = 1
                     any_move = True
@@ -328,6 +332,7 @@ class SandBed:
         max_iters: int = 4000,
         thin_stop_angle_deg: float = 90.0,
         h_stop_length_mm: float = 0.0,
+        stop_rule: str = "outflow",
     ):
         check_angles(slope_deg, angle_of_repose_deg, angle_max_stability_deg)
         self.dx = float(dx_mm)
@@ -347,6 +352,9 @@ class SandBed:
         self.flow_depth = float(flow_depth_mm)
         self.relax_factor = float(relax)
         self.tol = float(tol_mm)
+        if stop_rule not in ("outflow", "excess"):
+            raise ValueError(f"sim.sand.stop_rule: outflow or excess, got {stop_rule!r}")
+        self.stop_on_excess = stop_rule == "excess"
         self.max_iters = int(max_iters)
         self.h = np.zeros((self.ny, self.nx), dtype=np.float64)
         self.flowing = np.zeros((self.ny, self.nx), dtype=np.uint8)
@@ -375,6 +383,7 @@ class SandBed:
             np.maximum(2.0 * np.sqrt(cells / math.pi), 1.0), disp, base, gave, self.tan_start, self.tan_stop,
             self.sin_phi, self.cos_phi, self.dx, self.flow_depth, self.relax_factor,
             max_iters or self.max_iters, self.tol, self.h_rest, self.tan_thin, self.h_stop_length,
+            self.stop_on_excess,
         )
         self.flow_iterations += iters
         if not self.flowing.any():

@@ -59,7 +59,7 @@ class SimWorld:
             self.sand = SandBed(cfg.tank_mm, s.grid_mm, slope_deg, s.angle_of_repose_deg,
                                 s.angle_max_stability_deg, s.flow_depth_mm, s.relax, s.tol_mm,
                                 thin_stop_angle_deg=s.thin_flow_stop_angle_deg,
-                                h_stop_length_mm=s.h_stop_length_mm or 0.0)
+                                h_stop_length_mm=s.h_stop_length_mm or 0.0, stop_rule=s.stop_rule)
         self.obstacles: list[Obstacle] = []
         # where each obstacle was when a leg first touched it (benchmarks clear it before an action,
         # to tell the avalanche's move from the leg's push)
