@@ -17,7 +17,9 @@ predicted for the obstacles that moved: on the manipulator's validation split by
 recorded action images, as f_e was validated; on the experiment set by the world model's ``step``
 (f_r, EAA, f_e and image combination, as Table 3 runs it), or with ``--experiment-input env`` by f_e
 alone on the recorded action images, or ``env_inpainted`` the same with the robot's pixels (grown by
-2 px) in-painted from the sand around them (OpenCV Telea).
+2 px) in-painted from the sand around them (OpenCV Telea). When its f_e predicts in a window
+(``window_px``), each bin also gives the share of the moved obstacles whose centre lies outside the
+window f_e places on the sample's action image, where f_e predicts no change by construction.
 """
 from __future__ import annotations
 
@@ -37,11 +39,17 @@ FAR_MM = (90.0, 200.0)
 STEP_GROUPS = ((0, 2), (3, 5), (6, 99))
 
 
-def observations(h5_path: Path, split: str, lateral_mm: float, predicted: list[np.ndarray] | None = None
-                 ) -> list[tuple[float, int, float, float]]:
-    """(lead mm, trial step, move mm, predicted move mm or NaN) per tracked obstacle within
-    ``lateral_mm`` of its nearest hub. ``predicted``: per sample of the split, in its order, the
-    predicted obstacle positions (in the state's order)."""
+def observations(h5_path: Path, split: str, lateral_mm: float, predicted: list[np.ndarray] | None = None,
+                 window_px: int | None = None) -> list[tuple[float, int, float, float, float]]:
+    """(lead mm, trial step, move mm, predicted move mm or NaN, 1 if outside f_e's window else 0 or
+    NaN) per tracked obstacle within ``lateral_mm`` of its nearest hub. ``predicted``: per sample of
+    the split, in its order, the predicted obstacle positions (in the state's order)."""
+    import torch
+
+    from diffusivegrain.predictors.env_predictor import action_windows
+    from diffusivegrain.worldmodels.spec import InputSpec
+
+    grid = InputSpec.from_h5(h5_path).grid
     out = []
     with open_h5(h5_path) as f:
         fr, smp = f["frames"], f["samples"]
@@ -58,13 +66,22 @@ def observations(h5_path: Path, split: str, lateral_mm: float, predicted: list[n
             labels, _ = track_obstacles(list(map(tuple, ref)), list(map(tuple, obstacles[n][: counts[n]].astype(float))),
                                         GATE_MM)
             pred = None if predicted is None else predicted[j]
+            corner = None
+            if window_px:
+                action = torch.from_numpy(smp["action"][i][None].astype(np.float32) / 127.5 - 1.0)
+                corner = action_windows(action, int(window_px))[0]
             for k, (r, lab) in enumerate(zip(ref, labels)):
                 if lab is None:
                     continue
                 off = r - hubs[int(np.argmin(np.hypot(*(hubs - r).T)))]
                 if abs(off[0]) < lateral_mm:
                     pm = float("nan") if pred is None else float(np.hypot(*(pred[k] - r)))
-                    out.append((float(off[1]), int(smp["step"][i]), float(np.hypot(*(lab - r))), pm))
+                    outside = float("nan")
+                    if corner is not None:
+                        col, row = grid.to_px(float(r[0]), float(r[1]))
+                        outside = float(not (corner[0] <= row < corner[0] + window_px
+                                             and corner[1] <= col < corner[1] + window_px))
+                    out.append((float(off[1]), int(smp["step"][i]), float(np.hypot(*(lab - r))), pm, outside))
     return out
 
 
@@ -99,8 +116,8 @@ def env_predictions(model, h5_path: Path, split: str, inpaint_robot: bool = Fals
 
 
 def summarise(obs: list[tuple[float, int, float, float]], moved_mm: float) -> dict:
-    a = np.asarray(obs, float).reshape(-1, 4)
-    lead, step, move, pred = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+    a = np.asarray(obs, float).reshape(-1, 5)
+    lead, step, move, pred, outside = a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4]
     moved = move > moved_mm
 
     def cell(sel) -> dict:
@@ -110,6 +127,9 @@ def summarise(obs: list[tuple[float, int, float, float]], moved_mm: float) -> di
         if not np.isnan(pred).all():
             c["predicted_median_move_of_moved_mm"] = (round(float(np.median(pred[sel & moved])), 1)
                                                       if (sel & moved).any() else None)
+        if not np.isnan(outside).all():
+            c["moved_outside_fe_window_share"] = (round(float(outside[sel & moved].mean()), 3)
+                                                  if (sel & moved).any() else None)
         return c
 
     far = (lead >= FAR_MM[0]) & (lead < FAR_MM[1])
@@ -153,12 +173,14 @@ def main() -> None:
     if args.model:
         report["model"] = str(args.model)
         report["experiment_input"] = args.experiment_input
+    window = getattr(getattr(model.env, "cfg", None), "window_px", None) if args.model else None
     runs = [("manipulator", "train", None)]
     if args.model:
         runs.append(("manipulator", "val", manipulator_val))
     for name, split, pred in runs + [("experiment", args.experiment_split, predicted)]:
         report["datasets"][f"{name} ({split})"] = summarise(
-            observations(args.data / f"{name}.h5", split, args.lateral_mm, pred), args.moved_mm)
+            observations(args.data / f"{name}.h5", split, args.lateral_mm, pred, window if pred is not None else None),
+            args.moved_mm)
     for name, d in report["datasets"].items():
         print(f"\n{name}: lead bin (mm) -> n, share moved > {args.moved_mm:g} mm, median move of the moved (mm)"
               + (", the model's predicted median move of the moved (mm)" if predicted is not None else ""))
@@ -166,6 +188,8 @@ def main() -> None:
             for k, c in group.items():
                 share = "-" if c["moved_share"] is None else f"{100 * c['moved_share']:5.1f} %"
                 extra = f"  {c['predicted_median_move_of_moved_mm']}" if "predicted_median_move_of_moved_mm" in c else ""
+                if "moved_outside_fe_window_share" in c and c["moved_outside_fe_window_share"] is not None:
+                    extra += f"  ({100 * c['moved_outside_fe_window_share']:.0f} % outside f_e's window)"
                 print(f"  {k:>12s}  n {c['n']:4d}  {share:>7s}  {c['median_move_of_moved_mm'] or '-'}{extra}")
     if args.json:
         write_bytes_atomic(args.json, (json.dumps(report, indent=1) + "\n").encode())
