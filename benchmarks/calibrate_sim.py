@@ -409,6 +409,18 @@ def sensitivity(values: dict, repeats: int, trials: int, seeds: int) -> dict:
     return out
 
 
+def configured_values() -> dict:
+    """The identified parameters as configured (``PARAMS``' keys), the fit's starting point."""
+    cfg = SimConfig()
+    return {"sim.sand.obstacle_friction_deg": cfg.sand.obstacle_friction_deg,
+            "sim.obstacle.print_fill": cfg.obstacle.print_fill, "sim.obstacle.embed_mm": cfg.obstacle.embed_mm,
+            "sim.obstacle.rft_n_cm3": cfg.obstacle.rft_n_cm3, "pre_spacing.leg_offset_mm": float(
+                load_params(ROOT / "params.yaml")["capture"]["protocols"]["pre_spacing"]["leg_offset_mm"]),
+            "sim.robot.stride_mm": cfg.robot.stride_mm,
+            "sim.robot.passive_drag_ratio": cfg.robot.passive_drag_ratio,
+            "sim.robot.com_height_mm": cfg.robot.com_height_mm}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true",
@@ -420,14 +432,7 @@ def main() -> None:
     repeats, trials, seeds = (2, 2, 2) if args.quick else (3, 3, 4)
     t0 = time.perf_counter()
     log = print
-    cfg = SimConfig()
-    start = {"sim.sand.obstacle_friction_deg": cfg.sand.obstacle_friction_deg,
-             "sim.obstacle.print_fill": cfg.obstacle.print_fill, "sim.obstacle.embed_mm": cfg.obstacle.embed_mm,
-             "sim.obstacle.rft_n_cm3": cfg.obstacle.rft_n_cm3, "pre_spacing.leg_offset_mm": float(
-                 load_params(ROOT / "params.yaml")["capture"]["protocols"]["pre_spacing"]["leg_offset_mm"]),
-             "sim.robot.stride_mm": cfg.robot.stride_mm,
-             "sim.robot.passive_drag_ratio": cfg.robot.passive_drag_ratio,
-             "sim.robot.com_height_mm": cfg.robot.com_height_mm}
+    start = configured_values()
     log("# Simulator calibration (SIMULATED; ground truth)")
     if args.no_fit:
         log("\n## The configured values, not fitted")

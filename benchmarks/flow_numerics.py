@@ -87,17 +87,6 @@ def physics(values: dict, cfg: SimConfig) -> dict:
             "robot_AF_fore_aft_mm": round(cal.robot_changes(keyed, 3, actions=("AF",))["AF"]["fore_aft_mm"], 1)}
 
 
-def configured_values() -> dict:
-    cfg = SimConfig()
-    return {"sim.sand.obstacle_friction_deg": cfg.sand.obstacle_friction_deg,
-            "sim.obstacle.print_fill": cfg.obstacle.print_fill, "sim.obstacle.embed_mm": cfg.obstacle.embed_mm,
-            "sim.obstacle.rft_n_cm3": cfg.obstacle.rft_n_cm3,
-            "pre_spacing.leg_offset_mm": float(cal.load_params(cal.ROOT / "params.yaml")["capture"]["protocols"]
-                                               ["pre_spacing"]["leg_offset_mm"]),
-            "sim.robot.stride_mm": cfg.robot.stride_mm, "sim.robot.passive_drag_ratio": cfg.robot.passive_drag_ratio,
-            "sim.robot.com_height_mm": cfg.robot.com_height_mm}
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--stop-rule", choices=tuple(DEFAULT_SETTINGS), default=None,
@@ -106,7 +95,7 @@ def main() -> None:
                     help="default: a 4 x 4 grid around the configured values, per stop rule")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
-    base, values = SimConfig(), configured_values()
+    base, values = SimConfig(), cal.configured_values()
     rule = args.stop_rule or base.sand.stop_rule
     rows = {}
     for s in args.settings or DEFAULT_SETTINGS[rule]:

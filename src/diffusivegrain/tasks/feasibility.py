@@ -46,23 +46,33 @@ def upper_bound_records(path: str | Path, policy: dict, planning: dict) -> tuple
     """The upper bound's per-trial records in one feasibility file, and a line saying where they
     come from. None are returned (the line says why) when the file is absent, holds no records, or
     was recorded under other settings than ``policy`` and ``planning``."""
-    path = Path(path)
+    recs, line, _ = _read_feasibility(Path(path), policy, planning)
+    return recs, line
+
+
+def _read_feasibility(path: Path, policy: dict, planning: dict) -> tuple[list[dict], str, set[str]]:
+    """``upper_bound_records`` plus the tables the file speaks to: those of its upper-bound records,
+    else those its results name, else both (absent, or naming none)."""
+    both = {"table1", "table2"}
     if not path.is_file():
-        return [], f"upper bound: {path} not found (run benchmarks/task_feasibility.py --out {path.with_suffix('')})"
+        return [], (f"upper bound: {path} not found (run benchmarks/task_feasibility.py --out "
+                    f"{path.with_suffix('')})"), both
     try:
         doc = json.loads(path.read_text())
     except json.JSONDecodeError as e:
         raise ValueError(f"{path}: not a feasibility file ({e})") from None
+    named = {res["table"] for res in doc.get("results", []) if "table" in res} or both
     current = settings_digest(policy, planning)
     if doc.get("settings") != current:
         return [], (f"upper bound: {path} was recorded under other settings ({doc.get('settings')}, these are "
-                    f"{current}); re-run `{doc.get('command', 'benchmarks/task_feasibility.py')}`")
+                    f"{current}); re-run `{doc.get('command', 'benchmarks/task_feasibility.py')}`"), named
     recs = [{**r, "table": res["table"], "measured_apart": path.name}
             for res in doc.get("results", []) if res.get("row") == "simulator" for r in res.get("records") or []]
     if not recs:
-        return [], f"upper bound: {path} holds no per-trial records of the upper bound"
+        return [], f"upper bound: {path} holds no per-trial records of the upper bound", named
     return recs, (f"upper bound rows: measured apart on the same trials, limits and scoring by "
-                  f"`{doc['command']}` ({path.name}, settings {doc['settings']}), not re-run by this stage")
+                  f"`{doc['command']}` ({path.name}, settings {doc['settings']}), not re-run by this stage"), \
+        {r["table"] for r in recs}
 
 
 def merge_upper_bound(records: dict[str, list[dict]], files, policy: dict, planning: dict) -> dict[str, list[str]]:
@@ -74,20 +84,11 @@ def merge_upper_bound(records: dict[str, list[dict]], files, policy: dict, plann
     cells = {name.rsplit("-", 1)[0] for name in records}
     lines: dict[str, list[str]] = {}
     for f in files:
-        recs, line = upper_bound_records(f, policy, planning)
-        for table in sorted({r["table"] for r in recs} or _tables_named(f)):
+        recs, line, tables = _read_feasibility(Path(f), policy, planning)
+        for table in sorted(tables):
             lines.setdefault(table, []).append(line)
         for r in recs:
             cell = f"{r['table']}-" + (r["task"] if r["table"] == "table1" else f"{r['slope_deg']:g}deg")
             if cell in cells:
                 records.setdefault(f"{cell}-simulator", []).append(r)
     return lines
-
-
-def _tables_named(path: str | Path) -> set[str]:
-    """The tables a feasibility file's results are for; both when it names none or cannot be read."""
-    try:
-        tables = {res["table"] for res in json.loads(Path(path).read_text()).get("results", []) if "table" in res}
-    except (OSError, ValueError, TypeError, KeyError, AttributeError):
-        tables = set()
-    return tables or {"table1", "table2"}
