@@ -16,11 +16,13 @@ sim:
     thin_flow_stop_angle_deg: 32.76
     h_stop_length_mm: 0.39
     flow_depth_mm: 5.0
-    relax: 0.4                      # relaxation: share of a cell's excess slope it gives per iteration
+    relax: 0.7                      # relaxation: share of a cell's excess slope it gives per iteration
     # relaxation: a cell is at rest once its outflow in one iteration (outflow) or the excess height a
-    # full relaxation would move (excess; relax is then only the pseudo-time step) is below tol_mm
-    stop_rule: outflow
-    tol_mm: 0.01
+    # full relaxation would move (excess; relax is then only the pseudo-time step) is below tol_mm.
+    # excess at 0.7 : 0.025 keeps the physics of outflow at 0.4 : 0.01 in 0.60-0.67x the iterations
+    # (docs/simulator.md, "The flow rule's numerical settings")
+    stop_rule: excess
+    tol_mm: 0.025
     # relaxation (single-layer flow rule) | two_layer (rolling layer over a static bed, experimental:
     # not yet identified against the calibration targets, docs/simulator.md)
     flow_model: relaxation

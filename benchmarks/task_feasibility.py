@@ -87,7 +87,7 @@ def main() -> int:
     shard, shards = (int(v) for v in args.shard.split("/"))
     if not 0 <= shard < shards:
         raise SystemExit(f"--shard {args.shard}: need 0 <= I < N")
-    settings = settings_digest(p, pl)  # the physics and the pose reader decide a rollout as much as the params do
+    settings = settings_digest(p, pl, params.get("sim"))  # the physics and the pose reader decide a rollout too
     print(f"rollouts: {Path(args.rollouts) / settings}", flush=True)
     results = []
     with rig_from_params({**params, "rig": {**params["rig"], "type": "sim"}}) as rig:

@@ -27,12 +27,12 @@ class SandConfig:
     # (sim/two_layer.py; not yet identified, so not the default: docs/simulator.md)
     flow_model: str = "relaxation"
     flow_depth_mm: float = 5.0  # relaxation: thickness of the flowing surface layer (~15 grain diameters)
-    relax: float = 0.4  # relaxation: the share of a cell's excess slope it gives per iteration
+    relax: float = 0.7  # relaxation: the share of a cell's excess slope it gives per iteration
     # relaxation: when a cell is at rest. outflow: its outflow in one iteration is below tol_mm;
     # excess: the excess height a full relaxation would move is below tol_mm (tol_mm / relax of the
     # outflow rule's), so relax is only the pseudo-time step (benchmarks/flow_numerics.py)
-    stop_rule: str = "outflow"
-    tol_mm: float = 0.01
+    stop_rule: str = "excess"
+    tol_mm: float = 0.025
     obstacle_friction_deg: float = 28.74  # Coulomb friction of a rock/PLA base on glass beads; identified
     # two_layer: rolling grains drift at rolling_speed x |grad E| cells per step; exchange_rate: the
     # bed-rolling exchange per step per unit slope excess (BCRE's gamma, in steps); release_rate:

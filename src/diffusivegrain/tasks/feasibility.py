@@ -6,7 +6,8 @@ trials, seeds, limits and image scoring, and writes each trial's record. The pol
 those records as the upper bound's rows when they were recorded under the settings it runs with:
 the same ``settings_digest``, which covers everything that decides a reference trial's rollout
 (the policy and planning sections, less the keys below that only the learned methods' rows or the
-stage's bookkeeping read, the simulator's physics version and the pose reader's settings).
+stage's bookkeeping read, the simulator's signature: its settings and physics version, and the pose
+reader's settings).
 """
 from __future__ import annotations
 
@@ -31,26 +32,27 @@ def numbers_as_floats(v):
     return float(v) if isinstance(v, int) and not isinstance(v, bool) else v
 
 
-def settings_digest(policy: dict, planning: dict) -> str:
-    """Ten hex digits naming the settings a reference trial's rollout depends on."""
-    from ..sim.rig import PHYSICS_VERSION
+def settings_digest(policy: dict, planning: dict, sim: dict | None) -> str:
+    """Ten hex digits naming the settings a reference trial's rollout depends on (``sim``: the
+    params' simulator section)."""
+    from ..sim import SimConfig, SimRig
     from ..vision.poses import VisionConfig
 
     decided = {"policy": {k: v for k, v in policy.items() if k not in NOT_DECIDING}, "planning": planning,
-               "physics": PHYSICS_VERSION, "vision": dataclasses.asdict(VisionConfig())}
+               "physics": SimRig(SimConfig.from_dict(sim)).signature(), "vision": dataclasses.asdict(VisionConfig())}
     text = json.dumps(numbers_as_floats(decided), sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:10]
 
 
-def upper_bound_records(path: str | Path, policy: dict, planning: dict) -> tuple[list[dict], str]:
+def upper_bound_records(path: str | Path, policy: dict, planning: dict, sim: dict | None) -> tuple[list[dict], str]:
     """The upper bound's per-trial records in one feasibility file, and a line saying where they
     come from. None are returned (the line says why) when the file is absent, holds no records, or
     was recorded under other settings than ``policy`` and ``planning``."""
-    recs, line, _ = _read_feasibility(Path(path), policy, planning)
+    recs, line, _ = _read_feasibility(Path(path), policy, planning, sim)
     return recs, line
 
 
-def _read_feasibility(path: Path, policy: dict, planning: dict) -> tuple[list[dict], str, set[str]]:
+def _read_feasibility(path: Path, policy: dict, planning: dict, sim: dict | None) -> tuple[list[dict], str, set[str]]:
     """``upper_bound_records`` plus the tables the file speaks to: those of its upper-bound records,
     else those its results name, else both (absent, or naming none)."""
     both = {"table1", "table2"}
@@ -62,7 +64,7 @@ def _read_feasibility(path: Path, policy: dict, planning: dict) -> tuple[list[di
     except json.JSONDecodeError as e:
         raise ValueError(f"{path}: not a feasibility file ({e})") from None
     named = {res["table"] for res in doc.get("results", []) if "table" in res} or both
-    current = settings_digest(policy, planning)
+    current = settings_digest(policy, planning, sim)
     if doc.get("settings") != current:
         return [], (f"upper bound: {path} was recorded under other settings ({doc.get('settings')}, these are "
                     f"{current}); re-run `{doc.get('command', 'benchmarks/task_feasibility.py')}`"), named
@@ -75,7 +77,8 @@ def _read_feasibility(path: Path, policy: dict, planning: dict) -> tuple[list[di
         {r["table"] for r in recs}
 
 
-def merge_upper_bound(records: dict[str, list[dict]], files, policy: dict, planning: dict) -> dict[str, list[str]]:
+def merge_upper_bound(records: dict[str, list[dict]], files, policy: dict, planning: dict,
+                      sim: dict | None) -> dict[str, list[str]]:
     """Add the upper bound's records of each feasibility file to ``records`` (batch name -> trial
     records) under the names the policy stage gives its own batches (``table1-<task>-simulator``,
     ``table2-<slope>deg-simulator``), for the cells (task, slope) the stage ran. Returns, per table
@@ -84,7 +87,7 @@ def merge_upper_bound(records: dict[str, list[dict]], files, policy: dict, plann
     cells = {name.rsplit("-", 1)[0] for name in records}
     lines: dict[str, list[str]] = {}
     for f in files:
-        recs, line, tables = _read_feasibility(Path(f), policy, planning)
+        recs, line, tables = _read_feasibility(Path(f), policy, planning, sim)
         for table in sorted(tables):
             lines.setdefault(table, []).append(line)
         for r in recs:

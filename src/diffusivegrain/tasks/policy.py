@@ -150,7 +150,8 @@ def run_policy_stage(params: dict, rig, models: dict[str, WorldModel], digests: 
             log_batch(batch, records[batch.name])
     out = reports_dir(params)
     # the upper bound's rows, measured apart under the same settings, unless it ran here
-    sources = {} if "simulator" in refs else merge_upper_bound(records, p.get("upper_bound_records") or (), p, pl)
+    sources = {} if "simulator" in refs else merge_upper_bound(records, p.get("upper_bound_records") or (), p, pl,
+                                                                      params.get("sim"))
     t1 = [r for name, rs in records.items() if name.startswith("table1") for r in rs]
     t2 = [r for name, rs in records.items() if name.startswith("table2") for r in rs]
     files = []
