@@ -284,7 +284,7 @@ policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
   ood: {trials: 20, slopes_deg: [16.0, 20.0, 24.0], obstacle_kind: rock}   # per slope (paper: 20)
   slope_deg: 20.0
   # Thresholds and step limits (the paper gives none): see README "Policy tasks".
-  target_half_mm: 30.0        # locomotion target: a 6 cm square (the robot is 15 cm wide)
+  target_half_mm: {locomotion: 30.0, loco_manipulation: 30.0}   # target squares: 6 cm (the robot is 15 cm wide)
   line_ahead_mm: 170.0        # manipulation line: 17 cm up-slope of the robot's start, 11 cm beyond its front hubs
   line_tolerance_mm: 20.0     # an obstacle is below the line when its centre is < 2 cm above it (~its radius)
   line_aim_mm: 10.0           # the planner's obstacle targets: 1 cm above the line, mid-band (README "Policy tasks")

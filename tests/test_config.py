@@ -111,6 +111,8 @@ def _set(d: dict, path: str, value):
     ("policy.geometry.loco_manipulation.target_ahead_mm", [0.0, 70.0],
      "policy.geometry.loco_manipulation: target_ahead_mm [0.0, 70.0] and target_side_mm [0.0, 30.0] put the nearest "
      "target 0.0 mm from the start"),
+    ("policy.target_half_mm.loco_manipulation", 45.0,
+     "target_half_mm.loco_manipulation 45.0): the robot may start inside its target square"),
     ("policy.references", ["oracle"], "policy.references[0]: must be 'simulator' or 'random'"),
 ])
 def test_bad_values_name_the_key_path(tmp_path, stages, key, value, message):

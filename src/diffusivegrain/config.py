@@ -534,6 +534,12 @@ class TaskCounts(Section):
     loco_manipulation: NonNegInt = None
 
 
+class TargetHalves(Section):
+    """Half the side of each target-reaching task's success square, mm."""
+    locomotion: Pos = None
+    loco_manipulation: Pos = None
+
+
 class OodParams(Section):
     trials: NonNegInt = None
     slopes_deg: list[Slope] = None
@@ -604,7 +610,7 @@ class PolicyParams(Section):
     trials: TaskCounts = None
     ood: OodParams = None
     slope_deg: Slope = None
-    target_half_mm: Pos = None
+    target_half_mm: TargetHalves = None
     line_ahead_mm: Pos = None
     line_tolerance_mm: NonNeg = None
     line_aim_mm: NonNeg = None        # the planner's obstacle targets: this far above the line, inside the tolerance
@@ -638,8 +644,8 @@ class PolicyParams(Section):
             if high - low < 2 * radius[1]:
                 raise ValueError(f"geometry.manipulation.above_line_mm: the band {m.above_line_mm} is narrower than "
                                  f"the largest obstacle ({2 * radius[1]} mm across, obstacle_radius_mm)")
-        half = self.target_half_mm
         for key, sec in (("locomotion", lo), ("loco_manipulation", lm)):
+            half = getattr(self.target_half_mm, key) if self.target_half_mm is not None else None
             if sec is None or half is None or sec.target_ahead_mm is None or sec.target_side_mm is None:
                 continue
             # the target lies along the start heading, so the square turns with it: a start outside
@@ -649,7 +655,7 @@ class PolicyParams(Section):
                 raise ValueError(f"geometry.{key}: target_ahead_mm {sec.target_ahead_mm} and target_side_mm "
                                  f"{sec.target_side_mm} put the nearest target {nearest:.1f} mm from the start, "
                                  f"within {half * math.sqrt(2):.1f} mm (the target square's half-diagonal, "
-                                 f"target_half_mm {half}): the robot may start inside its target square")
+                                 f"target_half_mm.{key} {half}): the robot may start inside its target square")
         return self
 
 

@@ -39,7 +39,7 @@ def test_signature_covers_settings_and_the_physics_version_not_the_source(monkey
 
     base = SimRig(SimConfig()).signature()
     assert SimRig(SimConfig.from_dict({"sand": {"relax": 0.3}})).signature() != base
-    assert SimRig(SimConfig.from_dict({"sand": {"stop_rule": "excess"}})).signature() != base
+    assert SimRig(SimConfig.from_dict({"sand": {"stop_rule": "outflow"}})).signature() != base
     monkeypatch.setattr(pathlib.Path, "read_bytes", lambda self: b"# an edited comment")
     assert SimRig(SimConfig()).signature() == base  # editing sim/ source alone keeps the trial ids
     monkeypatch.setattr(simrig, "PHYSICS_VERSION", simrig.PHYSICS_VERSION + 1)
@@ -89,10 +89,10 @@ def test_obstacle_near_the_leg_moves_centimetres(rig):
 
 def test_terrain_memory_same_pose_same_action_different_outcome(rig):
     moves = []
-    for seed in (1, 2, 3, 4, 5):  # five terrain histories, one obstacle pose, one action
-        _, gt = run_manipulator(rig, seed, [ObstacleSpec(300, 305)])
+    for seed in (1, 2, 3, 4, 5):  # five terrain histories, one obstacle pose the leg does not touch, one action
+        _, gt = run_manipulator(rig, seed, [ObstacleSpec(300, 315)])
         o = gt["obstacles"][0]
-        moves.append(math.hypot(o["x"] - 300, o["y"] - 305))
+        moves.append(math.hypot(o["x"] - 300, o["y"] - 315))
     assert min(moves) > 5.0
     assert np.std(moves) > 0.05 * np.mean(moves)  # terrain alone spreads the outcome
 

@@ -109,7 +109,7 @@ def _sand_past_a_rock(with_rock: bool) -> tuple[float, float, float]:
     cfg = SandConfig()
     bed = SandBed((300, 300), 5.0, 20.0, cfg.angle_of_repose_deg, cfg.angle_max_stability_deg, 5.0,
                   relax=cfg.relax, tol_mm=cfg.tol_mm, thin_stop_angle_deg=cfg.thin_flow_stop_angle_deg,
-                  h_stop_length_mm=cfg.h_stop_length_mm)
+                  h_stop_length_mm=cfg.h_stop_length_mm, stop_rule=cfg.stop_rule)
     X, Y = np.meshgrid((np.arange(bed.nx) + 0.5) * 5.0, (np.arange(bed.ny) + 0.5) * 5.0)
     bed.h[:] = np.clip(25.0 - np.hypot(X - 150, Y - 230) * 0.6, 0, None)  # a 25 mm heap
     v0 = bed.volume_mm3

@@ -106,7 +106,7 @@ def test_an_obstacle_the_images_never_show_fails_the_score_and_does_not_end_the_
 
 
 def test_policy_trials_are_paired_across_methods():
-    p = {"target_half_mm": 30.0, "line_ahead_mm": 90.0, "line_tolerance_mm": 20.0}
+    p = {"target_half_mm": {"locomotion": 30.0, "loco_manipulation": 30.0}, "line_ahead_mm": 90.0, "line_tolerance_mm": 20.0}
     for task in ("manipulation", "locomotion", "loco_manipulation"):
         a = policy_trials(task, 3, 0, 20.0, "GRAIN", p, W)
         b = policy_trials(task, 3, 0, 20.0, "DiffusiveGRAIN", p, W)
@@ -122,7 +122,7 @@ def test_policy_trials_are_paired_across_methods():
 
 
 def test_a_band_too_narrow_for_its_obstacles_is_an_error_naming_the_key():
-    p = {"target_half_mm": 30.0, "line_ahead_mm": 90.0, "line_tolerance_mm": 20.0,
+    p = {"target_half_mm": {"locomotion": 30.0, "loco_manipulation": 30.0}, "line_ahead_mm": 90.0, "line_tolerance_mm": 20.0,
          "geometry": {"manipulation": {"obstacles": 4, "lateral_mm": 50.0, "above_line_mm": [25.0, 75.0]}}}
     with pytest.raises(ValueError, match=r"policy\.geometry\.manipulation.*only \d of its 4 obstacles"):
         policy_trials("manipulation", 3, 0, 20.0, "GRAIN", p, W)

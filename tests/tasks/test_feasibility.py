@@ -42,7 +42,8 @@ def test_digest_ignores_what_no_reference_trial_reads_and_follows_what_it_does()
     # the simulator's settings decide a rollout too
     assert settings_digest(policy, planning, {**sim, "sand": {**sim["sand"], "relax": 0.5}}) != base
     # 20 and 20.0 are the same setting (JSON from --policy against YAML)
-    assert settings_digest({**policy, "target_half_mm": int(policy["target_half_mm"])}, planning, sim) == base
+    halves = {k: int(v) for k, v in policy["target_half_mm"].items()}
+    assert settings_digest({**policy, "target_half_mm": halves}, planning, sim) == base
 
 
 def test_records_are_shown_only_under_the_settings_they_were_recorded_with(tmp_path):

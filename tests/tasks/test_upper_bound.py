@@ -21,7 +21,7 @@ from diffusivegrain.worldmodels.simulator import WORLD_KEY, SimulatorWorldModel
 from planning.doubles import KinematicModel
 
 W = CostWeights()
-P = {"target_half_mm": 30.0, "line_ahead_mm": 90.0, "line_tolerance_mm": 20.0}
+P = {"target_half_mm": {"locomotion": 30.0, "loco_manipulation": 30.0}, "line_ahead_mm": 90.0, "line_tolerance_mm": 20.0}
 
 
 def test_simulator_predicts_exactly_the_real_step():

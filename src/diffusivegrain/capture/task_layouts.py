@@ -45,13 +45,18 @@ def geometry(p: dict) -> dict:
     return out
 
 
+def target_half(p: dict, task: str) -> float | None:
+    """Half the side of ``task``'s success square (``params: policy.target_half_mm``); None without a target."""
+    return None if task == "manipulation" else float(p["target_half_mm"][task])
+
+
 def task_layout(task: str, i: int, seed: int, slope_deg: float, p: dict, obstacle_kind: str = "hemisphere"):
     """Trial ``i`` of ``task``'s seeded initial condition: (setup, target square centre or None,
     target line y or None). Depends on (seed, task, i), ``p`` (``params: policy``: its geometry,
     ``line_ahead_mm``) and the obstacle kind only."""
     if task not in TASKS:
         raise ValueError(f"params: policy task must be one of {TASKS}, got {task!r}")
-    half = float(p["target_half_mm"])
+    half = target_half(p, task)
     ahead = float(p["line_ahead_mm"])
     g = geometry(p)
     radius = tuple(map(float, g["obstacle_radius_mm"]))
