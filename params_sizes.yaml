@@ -23,8 +23,10 @@ sizes:
     augment: {}
     convert: {resolution: 96}
     train_env:       # chosen on f_e's validation split (docs/fe_tuning.md): x0 prediction + MSE, companded
-                     # changes, cosine LR + weight EMA, learnt in a 48 px window on the action (the legs'
-                     # pits and the obstacles they move lie inside it), 16 channels, four levels, 60 epochs
+                     # changes, cosine LR + weight EMA, learnt in a 48 px window on the action (the gantry
+                     # legs' pits and the obstacles they move lie inside it; most of the robot's moved
+                     # obstacles 90 mm or more up-slope do not: README "What limits f_e"), 16 channels,
+                     # four levels, 60 epochs
                      # (20: 0.59x no change on moved obstacles, 40: 0.43x, 60: 0.37x), pixels changing
                      # > 3 mm weighted 5x in the loss (lost obstacles 3.5 / 3.1 % on seeds 0 / 1, against
                      # 3.5 / 6.3 % unweighted); scored with the world models' DDPM-20 sampler
