@@ -284,7 +284,7 @@ policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
   ood: {trials: 20, slopes_deg: [16.0, 20.0, 24.0], obstacle_kind: rock}   # per slope (paper: 20)
   slope_deg: 20.0
   # Thresholds and step limits (the paper gives none): see README "Policy tasks".
-  target_half_mm: {locomotion: 30.0, loco_manipulation: 30.0}   # target squares: 6 cm (the robot is 15 cm wide)
+  target_half_mm: {locomotion: 30.0, loco_manipulation: 40.0}   # target squares 6 and 8 cm wide (the robot: 15 cm)
   line_ahead_mm: 170.0        # manipulation line: 17 cm up-slope of the robot's start, 11 cm beyond its front hubs
   line_tolerance_mm: 20.0     # an obstacle is below the line when its centre is < 2 cm above it (~its radius)
   line_aim_mm: 10.0           # the planner's obstacle targets: 1 cm above the line, mid-band (README "Policy tasks")
@@ -299,7 +299,7 @@ policy:             # Tables 1 and 2: closed-loop trials on the simulated rig
     manipulation: {obstacles: 4, lateral_mm: 110.0, above_line_mm: [25.0, 150.0]}
     locomotion: {target_ahead_mm: [170.0, 230.0], target_side_mm: [0.0, 30.0], hazards: 2,
                  path_clearance_mm: 70.0, target_clearance_mm: 80.0}
-    loco_manipulation: {target_ahead_mm: [45.0, 70.0], target_side_mm: [0.0, 30.0]}
+    loco_manipulation: {target_ahead_mm: [60.0, 85.0], target_side_mm: [0.0, 30.0]}
   references: [random]        # reference rows: random (the floor, random actions) and/or simulator (the upper bound, the
                               # simulator as world model; 4-10 s per planned step on physics 7, so measured with
                               # benchmarks/task_feasibility.py rather than in every repro)
