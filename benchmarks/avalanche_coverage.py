@@ -85,9 +85,17 @@ def observations(h5_path: Path, split: str, lateral_mm: float, predicted: list[n
     return out
 
 
-def env_predictions(model, h5_path: Path, split: str, inpaint_robot: bool = False) -> list[np.ndarray]:
-    """Per sample of ``split``: the obstacle positions f_e's predicted image shows, in the state's order."""
+def inpaint_robot(height: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``height`` with the robot's pixels ``mask`` (grown by 2 px) in-painted from the sand around them."""
     import cv2
+
+    if not mask.any():
+        return height
+    return cv2.inpaint(height, cv2.dilate(mask.astype(np.uint8), np.ones((5, 5), np.uint8)), 3, cv2.INPAINT_TELEA)
+
+
+def env_predictions(model, h5_path: Path, split: str, inpaint: bool = False) -> list[np.ndarray]:
+    """Per sample of ``split``: the obstacle positions f_e's predicted image shows, in the state's order."""
     import torch
 
     from diffusivegrain.datasets.h5io import read_heights
@@ -101,11 +109,8 @@ def env_predictions(model, h5_path: Path, split: str, inpaint_robot: bool = Fals
             rows = idx[b:b + 64]
             states = [int(smp["state_frame"][i]) for i in rows]
             heights = [read_heights(f, s).astype(np.float32) for s in states]
-            if inpaint_robot:
-                for k, s in enumerate(states):
-                    mask = cv2.dilate(fr["robot_mask"][s].astype(np.uint8), np.ones((5, 5), np.uint8))
-                    if mask.any():
-                        heights[k] = cv2.inpaint(heights[k], mask, 3, cv2.INPAINT_TELEA)
+            if inpaint:
+                heights = [inpaint_robot(h, fr["robot_mask"][s]) for h, s in zip(heights, states)]
             images = torch.from_numpy(np.stack(heights))[:, None]
             actions = torch.from_numpy(np.stack([smp["action"][i] for i in rows]).astype(np.float32) / 127.5 - 1.0)
             pred = model.env.predict(images, actions, **model._env_kw(len(rows)))[:, 0].numpy()
@@ -165,7 +170,7 @@ def main() -> None:
             predicted = [p.obstacles for p in preds]
         else:
             predicted = env_predictions(model, args.data / "experiment.h5", args.experiment_split,
-                                        inpaint_robot=args.experiment_input == "env_inpainted")
+                                        inpaint=args.experiment_input == "env_inpainted")
         manipulator_val = env_predictions(model, args.data / "manipulator.h5", "val")
     report = {"source": f"{args.data} (image-derived obstacle positions; SIMULATED rig)", "moved_mm": args.moved_mm,
               "lateral_mm": args.lateral_mm, "lead": "obstacle minus nearest driven hub, up-slope (tank +y), mm",

@@ -29,19 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
+from avalanche_coverage import inpaint_robot
 from diffusivegrain.datasets.h5io import open_h5, read_heights
 from diffusivegrain.utils.atomic import write_bytes_atomic
 
 CHANGE_MM = 3.0
 SHIFT_PX = 12
-
-
-def _inpaint(height: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    import cv2
-
-    if not mask.any():
-        return height
-    return cv2.inpaint(height, cv2.dilate(mask.astype(np.uint8), np.ones((5, 5), np.uint8)), 3, cv2.INPAINT_TELEA)
 
 
 def probe(model, h5_path: Path, split: str, n: int | None, inpaint: bool) -> tuple[dict, list]:
@@ -63,7 +56,7 @@ def probe(model, h5_path: Path, split: str, n: int | None, inpaint: bool) -> tup
             nexts = [int(smp["next_frame"][i]) for i in rows]
             masks = [fr["robot_mask"][s].astype(bool) for s in states]
             heights = [read_heights(f, s) for s in states]
-            inputs = [_inpaint(h, m) if inpaint else h for h, m in zip(heights, masks)]
+            inputs = [inpaint_robot(h, m) if inpaint else h for h, m in zip(heights, masks)]
             acts = np.stack([smp["action"][i] for i in rows])
             x = torch.from_numpy(np.stack(inputs))[:, None]
             kw = model._env_kw(2 * len(rows))

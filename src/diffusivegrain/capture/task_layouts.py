@@ -47,7 +47,8 @@ def geometry(p: dict) -> dict:
 
 def target_half(p: dict, task: str) -> float | None:
     """Half the side of ``task``'s success square (``params: policy.target_half_mm``); None without a target."""
-    return None if task == "manipulation" else float(p["target_half_mm"][task])
+    half = p["target_half_mm"].get(task)
+    return None if half is None else float(half)
 
 
 def task_layout(task: str, i: int, seed: int, slope_deg: float, p: dict, obstacle_kind: str = "hemisphere"):
